@@ -1,0 +1,1 @@
+"""Bridge kernels: exact multi-span beam modes (dynamic stiffness), roughness, steppers."""

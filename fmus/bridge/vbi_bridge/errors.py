@@ -1,0 +1,49 @@
+"""The one error type of the kernels: a bad parameter, named with its value.
+
+Shared by both kernel packages (``vbi_vehicle/errors.py`` links here) so that the CLI,
+the FMU slaves and the master report every bad input the same way.
+"""
+from __future__ import annotations
+
+import math
+
+__all__ = ["ParameterError", "check_positive", "check_nonnegative", "check_finite"]
+
+
+class ParameterError(ValueError):
+    """A parameter out of its domain.  ``field`` names it, ``value`` is what was given."""
+
+    def __init__(self, field: str, value, reason: str):
+        self.field, self.value, self.reason = field, value, reason
+        super().__init__(f"{field} = {value!r}: {reason}")
+
+
+def _number(field, value):
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(field, value, "must be a number") from None
+    if isinstance(value, bool) or not math.isfinite(number):
+        raise ParameterError(field, value, "must be a finite number")
+    return number
+
+
+def check_finite(field: str, value) -> float:
+    """``value`` as a finite float, else ParameterError."""
+    return _number(field, value)
+
+
+def check_positive(field: str, value) -> float:
+    """``value`` as a finite float > 0, else ParameterError."""
+    number = _number(field, value)
+    if number <= 0:
+        raise ParameterError(field, value, "must be > 0")
+    return number
+
+
+def check_nonnegative(field: str, value) -> float:
+    """``value`` as a finite float >= 0, else ParameterError."""
+    number = _number(field, value)
+    if number < 0:
+        raise ParameterError(field, value, "must be >= 0")
+    return number

@@ -1,0 +1,1 @@
+"""Solvers: the monolithic reference solver, the co-simulation master and the CLI."""

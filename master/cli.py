@@ -1,0 +1,153 @@
+"""Command line: ``vbi-cosim`` (same as ``python -m master``).
+
+Bad input ends with exit code 2 and one line naming the field and the value.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from vbi_bridge.errors import ParameterError
+
+__all__ = ["main"]
+
+SOLVERS = ("monolithic",)
+
+
+class UsageError(Exception):
+    """A command-line mistake; printed as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(message)
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _number(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from master.scenario import PRESETS, RECONTACT
+
+    parser = _Parser(prog="vbi-cosim", description="Vehicle-bridge interaction with separation and impact "
+                     "(Cheng, Au, Cheung & Zheng 1999).")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+
+    modes = sub.add_parser("modes", help="natural frequencies of a continuous beam (dynamic stiffness method)")
+    modes.add_argument("--spans", type=_number, nargs="+", required=True, metavar="L", help="span lengths (m)")
+    modes.add_argument("--ends", choices=("pinned", "clamped", "free"), nargs="+", default=["pinned"],
+                       help="outer end condition, one for both ends or left and right (default pinned)")
+    modes.add_argument("--EI", type=_number, nargs="+", default=[1.0], help="flexural rigidity (N m^2), one or per span")
+    modes.add_argument("--rhoA", type=_number, nargs="+", default=[1.0], help="mass per length (kg/m), one or per span")
+    modes.add_argument("-n", type=_positive_int, default=6, help="number of frequencies (default 6)")
+    modes.add_argument("--json", action="store_true", help="print JSON")
+
+    run = sub.add_parser("run", help="simulate one crossing")
+    run.add_argument("--preset", choices=PRESETS, default="paper-rough")
+    run.add_argument("--alpha", type=_number, default=None, help="speed ratio v pi/(omega_1 l) (default 0.5)")
+    run.add_argument("--recontact", choices=RECONTACT, default=None, help="re-contact treatment (default impact)")
+    run.add_argument("--modes", type=_positive_int, default=None, help="bridge modes (default 8)")
+    run.add_argument("--steps", type=_positive_int, default=None, help="time steps over the crossing (default 200)")
+    run.add_argument("--integrator", choices=("wilson", "newmark"), default=None)
+    run.add_argument("--theta", type=_number, default=None, help="Wilson's theta (default 1.4)")
+    run.add_argument("--kappa", type=_number, default=None, help="vehicle/bridge mass ratio (default 0.5)")
+    run.add_argument("--free-time", type=_number, default=None, help="free vibration after the exit (s)")
+    run.add_argument("--solver", choices=SOLVERS, default="monolithic")
+    run.add_argument("--csv", default=None, metavar="PATH", help="write the histories as CSV")
+    run.add_argument("--json", action="store_true", help="print the result summary as JSON")
+    return parser
+
+
+def cmd_modes(args):
+    import numpy as np
+
+    from vbi_bridge.beam import Beam
+    from vbi_bridge.beam import natural_frequencies
+
+    n_s = len(args.spans)
+    if len(args.ends) > 2:
+        raise UsageError(f"--ends takes one or two values, got {len(args.ends)}")
+    left, right = (args.ends * 2)[:2]
+    per_span = {}
+    for name in ("EI", "rhoA"):
+        values = getattr(args, name)
+        if len(values) not in (1, n_s):
+            raise UsageError(f"--{name} takes one value or one per span ({n_s}), got {len(values)}")
+        per_span[name] = values * n_s if len(values) == 1 else values
+    beam = Beam(tuple(args.spans), tuple(per_span["EI"]), tuple(per_span["rhoA"]), left, right)
+    omega = natural_frequencies(beam, args.n)
+    lam = beam.spans[0] * (omega**2 * beam.rhoA[0] / beam.EI[0]) ** 0.25
+    if args.json:
+        print(json.dumps({"omega": omega.tolist(), "lambda": lam.tolist()}))
+    else:
+        print(f"{'i':>3} {'omega (rad/s)':>16} {'f (Hz)':>12} {'lambda':>10}")
+        for i, (w, l) in enumerate(zip(omega, lam), 1):
+            print(f"{i:>3} {w:16.8g} {w / (2 * np.pi):12.6g} {l:10.6f}")
+    return 0
+
+
+def cmd_run(args):
+    from master.monolithic import SolverError, solve
+    from master.scenario import preset
+
+    kw = {k: v for k, v in dict(alpha=args.alpha, kappa=args.kappa).items() if v is not None}
+    solver_kw = {k: v for k, v in dict(recontact=args.recontact, n_modes=args.modes, steps=args.steps,
+                                       integrator=args.integrator, theta=args.theta,
+                                       free_time=args.free_time).items() if v is not None}
+    scenario = preset(args.preset, **kw, **solver_kw)
+    try:
+        result = solve(scenario)
+    except SolverError as exc:
+        if args.csv and exc.partial is not None:
+            exc.partial.write_csv(args.csv)
+        print(f"vbi-cosim: solver stopped {exc}" + (f"; results so far in {args.csv}" if args.csv else ""),
+              file=sys.stderr)
+        return 1
+    if args.csv:
+        result.write_csv(args.csv)
+    summary = result.summary()
+    summary["solver"] = args.solver
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{scenario.name}: alpha = {scenario.meta['alpha']:g}, recontact = {scenario.recontact}, "
+              f"{scenario.n_modes} modes, {scenario.steps} steps ({scenario.integrator})")
+        print(f"  D_d = {result.Dd:.4f}   D_m = {result.Dm:.4f}   min p_c/W = {result.min_contact_force_ratio:.4f}")
+        for sep in result.separations:
+            print(f"  separation x/l = {sep['xi_start']:.4f} .. {sep['xi_end']:.4f}")
+        for imp in result.impacts:
+            print(f"  re-contact at x/l = {imp['xi']:.4f}: impulse {imp.get('impulse', 0):.4g} N s")
+        print(f"  {result.n_steps} steps in {result.wall_s:.3f} s")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+        if args.command is None:
+            parser.print_help()
+            return 0
+        return {"modes": cmd_modes, "run": cmd_run}[args.command](args)
+    except (UsageError, ParameterError) as exc:
+        print(f"vbi-cosim: error: {exc}", file=sys.stderr)
+        return 2

@@ -1,0 +1,211 @@
+"""The discrete coupled equations that both solvers satisfy.
+
+One step couples the modal bridge (``vbi_bridge.bridge``) and the vehicles
+(``vbi_vehicle.vehicle``), each advanced by the same Stepper, through the wheel forces F_s:
+
+* the bridge sees F_s varying linearly over the step (so at Wilson's collocation time
+  F_tau = F_0 + theta (F_1 - F_0));
+* a wheel in contact rides the surface, u_tau = u_0 + theta (u_1 - u_0) likewise, and
+  returns p_c = (M1+M2) g + M1 u'' + M2 y2'' at the end of the step (eq. 1);
+* the step is consistent when F_1 = p_c for every wheel in contact.
+
+Each step is affine in F_1, so the monolithic solver evaluates it once with batch columns
+(F_1 = 0 and one column per wheel) and solves the interface exactly; the co-simulation
+master solves the same equations by iteration through the FMUs.  Wheels in flight carry no
+force; a wheel in the impact phase carries the prescribed pulse.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from vbi_bridge.bridge import ModalBridge
+from vbi_vehicle.vehicle import contact_force, step_contact, step_free
+
+__all__ = ["AHEAD", "CONTACT", "FLIGHT", "IMPACT", "GONE", "MODE_NAMES", "State", "CoupledSystem"]
+
+AHEAD, CONTACT, FLIGHT, IMPACT, GONE = range(5)
+MODE_NAMES = ("ahead", "contact", "flight", "impact", "gone")
+
+
+@dataclass(frozen=True)
+class State:
+    """Everything that evolves, at time ``t`` (s).
+
+    q, qd, qdd : (n,) modal co-ordinates and rates.
+    y1, y1d, y1dd, y2, y2d, y2dd : (N,) wheel and body motion (m, m/s, m/s^2), upward
+        from static equilibrium; a wheel in contact has y1 = u.
+    u, ud : (N,) deck surface under each wheel on the bridge and its total rate.
+    F : (N,) upward force of the deck on each wheel (N): p_c in contact, the pulse in
+        impact, 0 in flight and off the bridge.
+    mode : (N,) int, one of AHEAD, CONTACT, FLIGHT, IMPACT, GONE.
+    pulses : (N,) impact pulse of each wheel in the impact phase, else None.
+    """
+
+    t: float
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    y1: np.ndarray
+    y1d: np.ndarray
+    y1dd: np.ndarray
+    y2: np.ndarray
+    y2d: np.ndarray
+    y2dd: np.ndarray
+    u: np.ndarray
+    ud: np.ndarray
+    F: np.ndarray
+    mode: np.ndarray
+    pulses: tuple
+
+    def with_vehicle(self, s, **values) -> "State":
+        """A copy with entries ``s`` of the named per-vehicle arrays replaced."""
+        changes = {}
+        for name, value in values.items():
+            if name == "pulse":
+                pulses = list(self.pulses)
+                pulses[s] = value
+                changes["pulses"] = tuple(pulses)
+            else:
+                arr = getattr(self, name).copy()
+                arr[s] = value
+                changes[name] = arr
+        return replace(self, **changes)
+
+    @property
+    def gap(self) -> np.ndarray:
+        """Wheel height above the deck, y1 - u (m); 0 for wheels in contact or off the bridge."""
+        airborne = (self.mode == FLIGHT) | (self.mode == IMPACT)
+        return np.where(airborne, self.y1 - self.u, 0.0)
+
+
+class CoupledSystem:
+    """Bridge, fleet and speed law with the step of the coupled equations."""
+
+    def __init__(self, bridge: ModalBridge, fleet, speed, g: float):
+        self.bridge, self.fleet, self.speed, self.g = bridge, fleet, speed, g
+        self.stepper = bridge.stepper
+        self.weight = fleet.weight(g)
+        length = bridge.modes.beam.length
+        self.t_enter = np.array([speed.time_at(0.0, o) for o in fleet.offset])
+        self.t_leave = np.array([speed.time_at(length, o) for o in fleet.offset])
+
+    # -- kinematics -------------------------------------------------------------------
+    def positions(self, t) -> np.ndarray:
+        return self.speed.position(t, self.fleet.offset)
+
+    def initial_state(self) -> State:
+        n, N = self.bridge.n, self.fleet.n
+        zn, zN = np.zeros(n), np.zeros(N)
+        return State(0.0, zn, zn, zn, *(zN,) * 9, np.full(N, AHEAD), (None,) * N)
+
+    def kinematic_times(self) -> np.ndarray:
+        """Sorted entry and exit times of all vehicles (s)."""
+        return np.unique(np.concatenate([self.t_enter, self.t_leave]))
+
+    def enter_and_leave(self, state: State, tol: float) -> State:
+        """Vehicles reaching the bridge at ``state.t`` come on in static equilibrium, wheel on
+        the deck; those reaching its far end leave it.  Re-equilibrates if anything changed."""
+        t = state.t
+        entering = np.flatnonzero((state.mode == AHEAD) & (self.t_enter <= t + tol))
+        leaving = np.flatnonzero((state.mode != GONE) & (state.mode != AHEAD) & (self.t_leave <= t + tol))
+        if not (len(entering) or len(leaving)):
+            return state
+        mode, F = state.mode.copy(), state.F.copy()
+        y1, y2, y2d = state.y1.copy(), state.y2.copy(), state.y2d.copy()
+        if len(entering):
+            u = self.bridge.surface(state.q, state.qd, state.qdd, self.positions(t)[entering],
+                                    self.speed.speed(t), self.speed.acceleration(t))[0]
+            mode[entering], F[entering] = CONTACT, self.weight[entering]
+            y1[entering], y2[entering], y2d[entering] = u, u, 0.0
+        mode[leaving], F[leaving] = GONE, 0.0
+        return self.equilibrate(replace(state, mode=mode, F=F, y1=y1, y2=y2, y2d=y2d))
+
+    def equilibrate(self, state: State) -> State:
+        """Consistent accelerations and contact forces at the instant ``state.t``."""
+        return self.advance(state, 0.0)
+
+    # -- the step ------------------------------------------------------------------------
+    def advance(self, state: State, h: float) -> State:
+        """Advance by ``h`` (s) with the vehicles' modes fixed; ``h = 0`` equilibrates."""
+        st, theta = self.stepper, self.stepper.theta
+        t0, t1 = state.t, state.t + h
+        mode = state.mode
+        C = np.flatnonzero(mode == CONTACT)
+        I = np.flatnonzero(mode == IMPACT)
+        A = np.flatnonzero((mode == FLIGHT) | (mode == IMPACT))
+        loaded = np.concatenate([C, I])
+        nC = len(C)
+
+        def colloc(x0, x1):
+            return x1 if h == 0 else x0 + theta * (x1 - x0)
+
+        # Batch columns: F_1 = 0, then each contact force in turn set to its axle load.
+        scale = self.weight[C]
+        F1 = np.zeros((len(loaded), 1 + nC))
+        F1[:nC, 1:] = np.diag(scale)
+        F1[nC:, :] = np.array([state.pulses[s](t1) for s in I])[:, None]
+        x_tau = self.positions(t0 + theta * h)[loaded]
+        F_tau = colloc(state.F[loaded][:, None], F1)
+        q, qd, qdd = self.bridge.step(h, state.q[:, None], state.qd[:, None], state.qdd[:, None], x_tau, F_tau)
+
+        x1, v1, a1 = self.positions(t1), self.speed.speed(t1), self.speed.acceleration(t1)
+        u, ud, udd = self.bridge.surface(q, qd, qdd, x1[C], v1, a1)
+        fleet_c = self.fleet.take(C)
+        y2, y2d, y2dd = step_contact(st, h, fleet_c, state.y2[C][:, None], state.y2d[C][:, None],
+                                     state.y2dd[C][:, None], colloc(state.y1[C][:, None], u),
+                                     colloc(state.y1d[C][:, None], ud))
+        if nC:
+            pc = contact_force(fleet_c.M1[:, None], fleet_c.M2[:, None], udd, y2dd, self.g)
+            base = pc[:, 0]
+            jac = (pc[:, 1:] - base[:, None]) / scale[None, :]
+            F_c = np.linalg.solve(np.eye(nC) - jac, base)
+            weights = F_c / scale
+
+            def combine(arr):  # a zero step returns the unchanged state as one column
+                return arr[..., 0] if arr.shape[-1] == 1 else arr[..., 0] + (arr[..., 1:] - arr[..., :1]) @ weights
+        else:
+            F_c = np.zeros(0)
+
+            def combine(arr):
+                return arr[..., 0]
+
+        q, qd, qdd, u, ud, udd, y2, y2d, y2dd = map(combine, (q, qd, qdd, u, ud, udd, y2, y2d, y2dd))
+
+        new = {name: getattr(state, name).copy() for name in
+               ("y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "u", "ud", "F")}
+        new["y1"][C], new["y1d"][C], new["y1dd"][C] = u, ud, udd
+        new["u"][C], new["ud"][C] = u, ud
+        new["y2"][C], new["y2d"][C], new["y2dd"][C] = y2, y2d, y2dd
+        new["F"][C] = F_c
+
+        if len(A):  # wheels off the deck: flight (P = 0) or the impact pulse
+            P0 = state.F[A]
+            P1 = np.array([state.pulses[s](t1) if mode[s] == IMPACT else 0.0 for s in A])
+            Y = np.stack([state.y1[A], state.y2[A]], -1)
+            Yd = np.stack([state.y1d[A], state.y2d[A]], -1)
+            Ydd = np.stack([state.y1dd[A], state.y2dd[A]], -1)
+            Y, Yd, Ydd = step_free(st, h, self.fleet.take(A), Y, Yd, Ydd, colloc(P0, P1), self.g)
+            new["y1"][A], new["y2"][A] = Y[:, 0], Y[:, 1]
+            new["y1d"][A], new["y2d"][A] = Yd[:, 0], Yd[:, 1]
+            new["y1dd"][A], new["y2dd"][A] = Ydd[:, 0], Ydd[:, 1]
+            new["u"][A], new["ud"][A], _ = self.bridge.surface(q, qd, qdd, x1[A], v1, a1)
+            new["F"][A] = P1
+        return replace(state, t=t1, q=q, qd=qd, qdd=qdd, **new)
+
+    # -- impacts -----------------------------------------------------------------------
+    def plastic_impulses(self, state: State, s: int):
+        """Perfectly plastic impact of wheel ``s`` on the deck (NOTES.md section 1).
+
+        Impulse J_s (up on the wheel, down on the deck) closes the approach velocity; wheels
+        already in contact take reaction impulses that keep them on the deck.  Returns
+        (impulses (1 + nC,), wheel indices, modal velocity change (n,)).
+        """
+        wheels = np.concatenate([[s], np.flatnonzero(state.mode == CONTACT)])
+        phi = self.bridge.modes.shapes(self.positions(state.t)[wheels], (0,))[0]
+        mobility = np.diag(1.0 / self.fleet.M1[wheels]) + phi.T @ (phi / self.bridge.modes.mass[:, None])
+        target = np.zeros(len(wheels))
+        target[0] = state.ud[s] - state.y1d[s]
+        J = np.linalg.solve(mobility, target)
+        return J, wheels, -(phi @ J) / self.bridge.modes.mass

@@ -1,0 +1,26 @@
+"""Locating an event inside a step: one routine for the monolithic solver and the master.
+
+The caller passes ``value_at(s)``: advance the system by ``s`` from a checkpoint (directly,
+or through the FMUs after a rollback) and return the event function there.  The event is
+where it first reaches zero; Brent's method on the step length finds it.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import brentq
+
+__all__ = ["locate", "EVENT_START"]
+
+EVENT_START = 1e-9  # the bracket starts this fraction of the step after its beginning
+
+
+def locate(value_at, h: float, *, xtol: float) -> float:
+    """Step length in (0, h] at which ``value_at`` crosses from > 0 to <= 0.
+
+    ``value_at(h)`` must be <= 0.  If the value is already <= 0 just after the start
+    (a graze shorter than the bracket's start) that start is returned.
+    """
+    lo = EVENT_START * h
+    if value_at(lo) <= 0.0:
+        return lo
+    return brentq(value_at, lo, h, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=200)

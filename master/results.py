@@ -1,0 +1,195 @@
+"""The result of a crossing: histories, magnification factors, separations and impacts."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vbi_bridge.static import influence_lines
+
+from .coupled import MODE_NAMES
+
+__all__ = ["Result", "Recorder", "magnification"]
+
+
+@dataclass
+class Result:
+    """One simulated crossing.  Histories have time on the last axis.
+
+    t : (K,) s.  w, M : (n_mon, K) deflection (m, upward) and sagging moment (N m) at
+    ``monitors`` (m).  pc, y1, y2, x : (N, K) contact force (N), wheel and body motion (m),
+    position (m) per vehicle; mode : (N, K) int (see coupled.MODE_NAMES).
+    Dd, Dm : max over the monitors of Dd_points, Dm_points (-): the largest downward
+    deflection / sagging moment during the crossing over its static maximum for the same
+    loads.  min_contact_force_ratio : min over the crossing of p_c / ((M1+M2) g).
+    separations, impacts : lists of dicts (see ``summary``).
+    """
+
+    t: np.ndarray
+    w: np.ndarray
+    M: np.ndarray
+    pc: np.ndarray
+    y1: np.ndarray
+    y2: np.ndarray
+    x: np.ndarray
+    mode: np.ndarray
+    monitors: np.ndarray
+    crossing_time: float
+    length: float
+    Dd: float
+    Dm: float
+    Dd_points: np.ndarray
+    Dm_points: np.ndarray
+    static_w: np.ndarray
+    static_M: np.ndarray
+    min_contact_force_ratio: float
+    separations: list
+    impacts: list
+    n_steps: int
+    wall_s: float = 0.0
+    scenario: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """The JSON object of ``vbi-cosim run --json``."""
+        out = {
+            "scenario": self.scenario,
+            "Dd": self.Dd, "Dm": self.Dm,
+            "Dd_points": self.Dd_points.tolist(), "Dm_points": self.Dm_points.tolist(),
+            "monitors": self.monitors.tolist(),
+            "static_deflection": self.static_w.tolist(), "static_moment": self.static_M.tolist(),
+            "min_contact_force_ratio": self.min_contact_force_ratio,
+            "separations": self.separations,
+            "impacts": [{k: v for k, v in imp.items() if k != "velocity"} for imp in self.impacts],
+            "n_steps": self.n_steps,
+            "crossing_time": self.crossing_time,
+            "wall_s": self.wall_s,
+        }
+        out.update(self.extra)
+        return _jsonable(out)
+
+    def write_json(self, path, *, full=False):
+        """Summary (and with ``full`` the impact velocity distributions) as JSON, atomically."""
+        data = self.summary()
+        if full:
+            data["impacts"] = _jsonable(self.impacts)
+        _atomic_write(path, json.dumps(data, indent=2))
+
+    def write_csv(self, path):
+        """Histories as CSV: t, w_i, M_i per monitor, then pc_s, y1_s, y2_s, x_s, mode_s."""
+        header = ["t"] + [f"w_{i}" for i in range(len(self.monitors))] + [f"M_{i}" for i in range(len(self.monitors))]
+        cols = [self.t[None, :], self.w, self.M]
+        for name in ("pc", "y1", "y2", "x", "mode"):
+            header += [f"{name}_{s}" for s in range(self.pc.shape[0])]
+            cols.append(getattr(self, name))
+        table = np.vstack(cols).T
+        lines = [",".join(header)] + [",".join(repr(float(v)) for v in row) for row in table]
+        _atomic_write(path, "\n".join(lines) + "\n")
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        value = float(obj)
+        return value if math.isfinite(value) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def _atomic_write(path, text):
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def magnification(beam, monitors, weights, offsets, speed, t, w, M, crossing_time):
+    """D_d, D_m per monitor: dynamic maximum over the crossing / static maximum.
+
+    The static maxima come from exact influence lines for the same axle loads, sampled
+    at the recorded times and at the instants an axle stands on a monitor point, so a
+    single load on a simple span gives exactly (m1+m2) g l^3/48EI and (m1+m2) g l/4.
+    """
+    length = beam.length
+    at_monitor = [speed.time_at(xm, o) for xm in monitors for o in offsets]
+    times = np.unique(np.concatenate([t[t <= crossing_time], at_monitor]))
+    x = speed.position(times[:, None], np.asarray(offsets)[None, :])  # (K, N)
+    on = (x >= 0.0) & (x <= length)
+    il_w, il_M = influence_lines(beam, np.asarray(monitors), np.clip(x, 0.0, length).ravel())
+    loads = (np.asarray(weights)[None, :] * on).ravel()
+    static_w = -(il_w * loads).reshape(len(monitors), *x.shape).sum(-1)   # downward positive
+    static_M = (il_M * loads).reshape(len(monitors), *x.shape).sum(-1)
+    static_w, static_M = static_w.max(axis=1), static_M.max(axis=1)
+    crossing = t <= crossing_time * (1 + 1e-12)
+    Dd = (-w[:, crossing]).max(axis=1) / static_w
+    Dm = M[:, crossing].max(axis=1) / static_M
+    return Dd, Dm, static_w, static_M
+
+
+class Recorder:
+    """Collects accepted states; ``result`` turns them into a Result."""
+
+    def __init__(self, system):
+        self.system = system
+        self.rows = []
+        self.separations, self.impacts = [], []
+        self._open = {}
+
+    def add(self, state):
+        w, M = self.system.bridge.monitor(state.q)
+        self.rows.append((state.t, w, M, state.F.copy(), state.y1.copy(), state.y2.copy(),
+                          self.system.positions(state.t), state.mode.copy()))
+
+    def separation_started(self, s, t, x, **extra):
+        self._open[s] = dict(vehicle=int(s), t_start=t, x_start=x, **extra)
+
+    def separation_ended(self, s, t, x):
+        rec = self._open.pop(s, None)
+        if rec is not None:
+            length = self.system.bridge.modes.beam.length
+            rec.update(t_end=t, x_end=x, xi_start=rec["x_start"] / length, xi_end=x / length)
+            self.separations.append(rec)
+
+    def result(self, scenario, n_steps, wall_s) -> Result:
+        sysm = self.system
+        t, w, M, F, y1, y2, x, mode = (np.array(col) for col in zip(*self.rows))
+        w, M, F, y1, y2, x, mode = (arr.T for arr in (w, M, F, y1, y2, x, mode))
+        for s in list(self._open):   # still in the air when leaving: ends at the exit
+            self.separation_ended(s, float(sysm.t_leave[s]), sysm.bridge.modes.beam.length)
+        crossing_time = float(sysm.t_leave.max())
+        Dd_p, Dm_p, sw, sM = magnification(sysm.bridge.modes.beam, sysm.bridge.monitors, sysm.weight,
+                                           sysm.fleet.offset, sysm.speed, t, w, M, crossing_time)
+        on = (mode != 0) & (mode != 4) & (t[None, :] <= crossing_time)
+        ratio = np.where(on, F / sysm.weight[:, None], np.inf)
+        return Result(t=t, w=w, M=M, pc=F, y1=y1, y2=y2, x=x, mode=mode,
+                      monitors=np.asarray(sysm.bridge.monitors), crossing_time=crossing_time,
+                      length=sysm.bridge.modes.beam.length, Dd=float(Dd_p.max()), Dm=float(Dm_p.max()),
+                      Dd_points=Dd_p, Dm_points=Dm_p, static_w=sw, static_M=sM,
+                      min_contact_force_ratio=float(ratio.min()),
+                      separations=sorted(self.separations, key=lambda r: (r["t_start"], r["vehicle"])),
+                      impacts=self.impacts, n_steps=n_steps, wall_s=wall_s,
+                      scenario=describe(scenario))
+
+
+def describe(scenario) -> dict:
+    """JSON-able description of a Scenario."""
+    rough = scenario.roughness.describe() if hasattr(scenario.roughness, "describe") else {"kind": "custom"}
+    return _jsonable(dict(
+        name=scenario.name, spans=scenario.beam.spans, EI=scenario.beam.EI, rhoA=scenario.beam.rhoA,
+        ends=[scenario.beam.left, scenario.beam.right], n_modes=scenario.n_modes, damping=scenario.damping,
+        vehicles=[dict(M1=v.M1, M2=v.M2, k=v.k, c=v.c, offset=v.offset) for v in scenario.vehicles],
+        speed=dict(v0=scenario.speed.v0, a=scenario.speed.a), roughness=rough,
+        integrator=scenario.integrator, theta=scenario.theta, steps=scenario.steps,
+        recontact=scenario.recontact, free_time=scenario.free_time, g=scenario.g, **scenario.meta))

@@ -1,0 +1,140 @@
+"""One scenario object for both solvers: the bridge, the vehicles, the roughness, the solver.
+
+``paper_scenario`` builds the paper's numerical example (section 3) from its dimensionless
+parameters; physical values are ours (a 25 m span), D_d and D_m do not depend on them.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from vbi_bridge.beam import Beam
+from vbi_bridge.bridge import ModalBridge
+from vbi_bridge.errors import ParameterError, check_nonnegative, check_positive
+from vbi_bridge.modes import modal_basis
+from vbi_bridge.roughness import Harmonic, Smooth
+from vbi_bridge.steppers import make_stepper
+from vbi_vehicle.kinematics import SpeedLaw
+from vbi_vehicle.vehicle import GRAVITY, Fleet, Vehicle
+
+from .impact import ImpactSettings
+
+__all__ = ["Scenario", "paper_scenario", "PRESETS", "RECONTACT", "preset"]
+
+RECONTACT = ("ignore", "no-impact", "impact", "plastic")
+PRESETS = ("paper-smooth", "paper-rough")
+
+# Physical defaults of the paper presets (the paper gives only ratios).
+PAPER_SPAN = 25.0        # m
+PAPER_EI = 5.0e10        # N m^2
+PAPER_RHOA = 1.0e4       # kg/m
+
+
+def _whole(name, value, low=1):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ParameterError(name, value, f"must be a whole number >= {low}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A crossing to simulate.
+
+    beam : Beam; vehicles : tuple of Vehicle; speed : SpeedLaw (of the group's front);
+    roughness : callable r, r', r'' = roughness(x); n_modes : modes kept;
+    damping : modal damping ratio (-); g : gravity (m/s^2);
+    integrator : 'wilson' | 'newmark'; theta : Wilson's theta;
+    steps : time steps over the crossing (first entry to last exit);
+    recontact : 'ignore' | 'no-impact' | 'impact' | 'plastic' (all vehicles);
+    impact : ImpactSettings; free_time : free vibration after the last exit (s);
+    monitors : positions of deflection/moment output (m), default the mid-span of every span.
+    """
+
+    beam: Beam
+    vehicles: tuple
+    speed: SpeedLaw
+    roughness: object = field(default_factory=Smooth)
+    n_modes: int = 8
+    damping: float = 0.0
+    g: float = GRAVITY
+    integrator: str = "wilson"
+    theta: float = 1.4
+    steps: int = 200
+    recontact: str = "impact"
+    impact: ImpactSettings = field(default_factory=ImpactSettings)
+    free_time: float = 0.0
+    monitors: tuple = None
+    name: str = "custom"
+    meta: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        vehicles = tuple(self.vehicles)
+        if not vehicles:
+            raise ParameterError("vehicles", [], "at least one vehicle is needed")
+        object.__setattr__(self, "vehicles", vehicles)
+        _whole("n_modes", self.n_modes)
+        _whole("steps", self.steps)
+        check_nonnegative("damping", self.damping)
+        check_positive("g", self.g)
+        check_nonnegative("free_time", self.free_time)
+        make_stepper(self.integrator, self.theta)
+        if self.recontact not in RECONTACT:
+            raise ParameterError("recontact", self.recontact, f"must be one of {', '.join(RECONTACT)}")
+        if self.monitors is None:
+            nodes = self.beam.nodes
+            object.__setattr__(self, "monitors", tuple(0.5 * (nodes[:-1] + nodes[1:])))
+        # the group must get across: raises if it stops on the bridge
+        for v in vehicles:
+            self.speed.time_at(self.beam.length, v.offset)
+
+    def with_(self, **changes) -> "Scenario":
+        return replace(self, **changes)
+
+    def bridge(self) -> ModalBridge:
+        modes = modal_basis(self.beam, self.n_modes)
+        return ModalBridge(modes, make_stepper(self.integrator, self.theta), self.roughness,
+                           self.damping, self.monitors)
+
+    def fleet(self) -> Fleet:
+        return Fleet.of(self.vehicles)
+
+    @property
+    def crossing_time(self) -> float:
+        """From the first entry to the last exit (s)."""
+        enter = min(self.speed.time_at(0.0, v.offset) for v in self.vehicles)
+        leave = max(self.speed.time_at(self.beam.length, v.offset) for v in self.vehicles)
+        return leave - enter
+
+
+def paper_scenario(alpha: float = 0.5, *, rough: bool = False, kappa: float = 0.5, kappa0: float = 0.25,
+                   Omega: float = 3.0, zeta_v: float = 0.125, r_d: float = 0.05, r_l: float = 10.0,
+                   span: float = PAPER_SPAN, EI: float = PAPER_EI, rhoA: float = PAPER_RHOA,
+                   g: float = GRAVITY, **solver) -> Scenario:
+    """The paper's example: one simply supported span, one vehicle entering at x = 0.
+
+    alpha = v pi / (omega_b1 l); kappa = (m1+m2)/(rho A l); kappa0 = m1/m2;
+    Omega = omega_b1/omega_v; zeta_v = c/(2 m2 omega_v).  ``rough`` adds eq. (74) roughness
+    with r_d, r_l under the reading of NOTES.md section 1 (ten waves a span, depth
+    r_d x the static mid-span deflection, troughs downward).  Other keywords go to Scenario.
+    """
+    alpha = check_positive("alpha", alpha)
+    kappa = check_positive("kappa", kappa)
+    beam = Beam.uniform([check_positive("span", span)], check_positive("EI", EI), check_positive("rhoA", rhoA))
+    omega_b1 = math.pi**2 * math.sqrt(EI / (rhoA * span**4))
+    mass = kappa * rhoA * span
+    vehicle = Vehicle.from_ratios(mass, kappa0, omega_b1 / check_positive("Omega", Omega), zeta_v)
+    roughness = Harmonic.from_paper(r_d, r_l, span, EI, mass * g) if rough else Smooth()
+    speed = SpeedLaw(alpha * omega_b1 * span / math.pi)
+    meta = dict(alpha=alpha, kappa=kappa, kappa0=kappa0, Omega=Omega, zeta_v=zeta_v, rough=rough,
+                r_d=r_d if rough else 0.0, r_l=r_l if rough else 0.0)
+    name = "paper-rough" if rough else "paper-smooth"
+    return Scenario(beam, (vehicle,), speed, roughness, g=g, name=name, meta=meta, **solver)
+
+
+def preset(name: str, **kw) -> Scenario:
+    """A named preset: 'paper-smooth' or 'paper-rough'."""
+    if name not in PRESETS:
+        raise ParameterError("preset", name, f"must be one of {', '.join(PRESETS)}")
+    return paper_scenario(rough=(name == "paper-rough"), **kw)

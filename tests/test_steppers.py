@@ -1,0 +1,83 @@
+"""Steppers alone, against exact single-degree-of-freedom solutions."""
+import numpy as np
+import pytest
+
+from vbi_bridge.steppers import Stepper, make_stepper
+from vbi_bridge.errors import ParameterError  # noqa: F401  (errors module importable)
+
+OMEGA, ZETA = 2.0 * np.pi, 0.05
+
+
+def exact_sdof(t, x0, v0, f0):
+    """Damped SDOF under a constant load f0 (unit mass), from (x0, v0)."""
+    wd = OMEGA * np.sqrt(1 - ZETA**2)
+    xs = f0 / OMEGA**2
+    a0, b0 = x0 - xs, (v0 + ZETA * OMEGA * (x0 - xs)) / wd
+    return xs + np.exp(-ZETA * OMEGA * t) * (a0 * np.cos(wd * t) + b0 * np.sin(wd * t))
+
+
+def integrate(stepper, h, t_end, x0=1.0, v0=0.5, f0=3.0):
+    """Displacement history at t = 0, h, ..., t_end."""
+    m, c, k = np.array([1.0]), np.array([2 * ZETA * OMEGA]), np.array([OMEGA**2])
+    x, v = np.array([x0]), np.array([v0])
+    a = (f0 - c * v - k * x) / m
+    out = [x[0]]
+    for _ in range(round(t_end / h)):
+        x, v, a = stepper.step(h, m, c, k, x, v, a, np.array([f0]))
+        out.append(x[0])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("stepper", [Stepper.wilson(1.4), Stepper.newmark()], ids=["wilson", "newmark"])
+def test_sdof_matches_exact_and_order_two(stepper):
+    t_end = 2.0
+    counts = np.array([50, 100, 200, 400, 800])
+    t_coarse = np.linspace(0, t_end, counts[0] + 1)
+    exact = exact_sdof(t_coarse, 1.0, 0.5, 3.0)
+    err = np.array([np.max(np.abs(integrate(stepper, t_end / n, t_end)[:: n // counts[0]] - exact))
+                    for n in counts])
+    order = np.polyfit(np.log(1.0 / counts), np.log(err), 1)[0]
+    assert 1.9 < order < 2.1, (order, err)
+    assert err[-1] < 1e-3 * np.max(np.abs(exact))
+
+
+def test_dense_and_stacked_equal_diagonal():
+    """The dense path and a stack of 1x1 systems give the diagonal path's numbers."""
+    st = Stepper.wilson(1.4)
+    m, c, k = np.array([1.0, 2.0]), np.array([0.1, 0.3]), np.array([4.0, 9.0])
+    x, v, a, f = np.array([0.1, -0.2]), np.array([0.3, 0.0]), np.array([0.0, 1.0]), np.array([1.0, 2.0])
+    diag = st.step(0.01, m, c, k, x, v, a, f)
+    dense = st.step(0.01, np.diag(m), np.diag(c), np.diag(k), x, v, a, f)
+    stack = st.step(0.01, m[:, None, None], c[:, None, None], k[:, None, None], x[:, None], v[:, None], a[:, None], f[:, None])
+    for d, e, s in zip(diag, dense, stack):
+        np.testing.assert_allclose(e, d, rtol=1e-14)
+        np.testing.assert_allclose(s[:, 0], d, rtol=1e-14)
+
+
+def test_batch_columns_superpose():
+    """A step is affine in its load: batch columns give the exact sensitivity."""
+    st = Stepper.wilson(1.4)
+    m, c, k = np.array([1.0, 2.0]), np.array([0.1, 0.3]), np.array([4.0, 9.0])
+    x, v, a = np.array([0.1, -0.2]), np.array([0.3, 0.0]), np.array([0.0, 1.0])
+    f0, df = np.array([1.0, 2.0]), np.array([0.5, -1.0])
+    base = st.step(0.02, m, c, k, x, v, a, f0)
+    pert = st.step(0.02, m, c, k, x, v, a, f0 + df)
+    cols = st.step(0.02, m, c, k, np.stack([x, 0 * x], 1), np.stack([v, 0 * v], 1),
+                   np.stack([a, 0 * a], 1), np.stack([f0, df], 1))
+    for b, p, col in zip(base, pert, cols):
+        np.testing.assert_allclose(col[:, 0], b, rtol=1e-14)
+        np.testing.assert_allclose(col[:, 0] + col[:, 1], p, rtol=1e-13)
+
+
+def test_zero_step_gives_equilibrium_acceleration():
+    st = Stepper.wilson(1.4)
+    _, _, a = st.step(0.0, np.array([2.0]), np.array([1.0]), np.array([8.0]),
+                      np.array([0.5]), np.array([1.0]), np.array([99.0]), np.array([10.0]))
+    assert a[0] == pytest.approx((10.0 - 1.0 - 4.0) / 2.0)
+
+
+def test_bad_parameters_named():
+    with pytest.raises(ValueError, match="theta"):
+        Stepper.wilson(0.5)
+    with pytest.raises(ValueError, match="integrator"):
+        make_stepper("euler")
