@@ -9,7 +9,7 @@ import json
 import math
 import sys
 
-from vbi_bridge.errors import ParameterError
+from master.errors import PARAMETER_ERRORS
 
 __all__ = ["main"]
 
@@ -148,6 +148,6 @@ def main(argv=None) -> int:
             parser.print_help()
             return 0
         return {"modes": cmd_modes, "run": cmd_run}[args.command](args)
-    except (UsageError, ParameterError) as exc:
+    except (UsageError, *PARAMETER_ERRORS) as exc:
         print(f"vbi-cosim: error: {exc}", file=sys.stderr)
         return 2

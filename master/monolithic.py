@@ -70,13 +70,20 @@ class _Runner:
                 later = kinematic[kinematic > self.state.t + self.tol]
                 t_next = min(t_target, later[0]) if len(later) else t_target
                 self.step_to(t_next)
-                self.state = sysm.enter_and_leave(self.state, self.tol)
+                self.switch_kinematic()
             else:
                 raise RuntimeError(f"more than {MAX_EVENTS_PER_STEP} events in one time step")
             if progress is not None:
                 progress(k, self.n_total)
 
     # -- named steps ------------------------------------------------------------------
+    def switch_kinematic(self):
+        """Vehicles entering or leaving at this instant; the switched state is recorded too,
+        so a history holds both sides of every switch at the same time."""
+        switched = self.system.enter_and_leave(self.state, self.tol)
+        if switched is not self.state:
+            self.accept(switched)
+
     def step_to(self, t_next):
         """Step to t_next, or to the first event before it, and handle that event."""
         sysm, state = self.system, self.state
@@ -125,7 +132,7 @@ class _Runner:
             s, before.t, x, pc_at_start=float(before.F[s]),
             accel_jump_y1=float(after.y1dd[s] - before.y1dd[s]),
             accel_jump_y2=float(after.y2dd[s] - before.y2dd[s]))
-        self.state = after
+        self.accept(after)
 
     def recontact_vehicle(self, s):
         """The gap closed at t2: re-attach as the treatment says."""
@@ -137,7 +144,7 @@ class _Runner:
                       approach_velocity=approach, kind=self.recontact,
                       criteria_met=bool(recontact_criteria(before.y1[s], before.u[s], self.scenario.impact)))
         if self.recontact == "no-impact":
-            self.state = self.attach(before, s)
+            self.accept(self.attach(before, s))
             return
         J, wheels, dqd = sysm.plastic_impulses(before, s)
         if self.recontact == "plastic":
@@ -145,9 +152,8 @@ class _Runner:
             y1d[wheels] += J / sysm.fleet.M1[wheels]
             kicked = replace(before, qd=before.qd + dqd, y1d=y1d)
             after = self.attach(kicked, s)
-            mu = 1.0 / (1.0 / sysm.fleet.M1[s] + 1.0 / _point_mass(sysm, before, s))
-            record.update(impulse=float(J[0]), dt=0.0, p_im=None, p_c0=float(after.F[s]),
-                          energy_loss_single=0.5 * mu * approach**2)
+            record.update(impulse=float(J[0]), dt=0.0, p_im=None, p_c_after=float(after.F[s]),
+                          energy_loss=_kinetic_energy(sysm, before) - _kinetic_energy(sysm, kicked))
         else:
             solution, states = self.match(before, s, float(J[0]), approach)
             for st in states:
@@ -161,7 +167,7 @@ class _Runner:
         record["velocity"] = dict(x=self.x_grid, before=sysm.bridge.velocity_field(before.qd, self.x_grid),
                                   after=sysm.bridge.velocity_field(after.qd, self.x_grid))
         self.recorder.impacts.append(record)
-        self.state = after
+        self.accept(after)
 
     def attach(self, state, s):
         return self.system.equilibrate(state.with_vehicle(s, mode=CONTACT, pulse=None))
@@ -188,7 +194,7 @@ class _Runner:
         return solution, trials[solution.pulse]
 
 
-def _point_mass(sysm, state, s):
-    """Effective modal mass of the bare bridge at wheel s: 1 / sum(Phi^2/m) (kg)."""
-    phi = sysm.bridge.modes.shapes(sysm.positions(state.t)[[s]], (0,))[0][:, 0]
-    return 1.0 / np.sum(phi**2 / sysm.bridge.modes.mass)
+def _kinetic_energy(sysm, state):
+    """Bridge plus wheels on or over it (J); the bodies' velocities do not jump at impact."""
+    on = (state.mode != 0) & (state.mode != 4)
+    return 0.5 * np.sum(sysm.bridge.modes.mass * state.qd**2) + 0.5 * np.sum(sysm.fleet.M1[on] * state.y1d[on]**2)

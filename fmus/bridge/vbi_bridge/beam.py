@@ -62,10 +62,13 @@ def _frequency_functions(lam):
         Frequency functions (dimensionless), overflow-free for lambda up to ~1e5.
     sign : ndarray, shape lam.shape
         sgn(1 - cosh lam cos lam), needed by the member count J0.
+    distance : ndarray, shape lam.shape
+        |cos lam - sech lam| (1 where lam < 2): how far the member is from a
+        clamped-clamped pole, where the F_i blow up.
     """
     lam = np.asarray(lam, dtype=float)
     F = np.empty(lam.shape + (6,))
-    sign = np.ones(lam.shape)
+    sign, distance = np.ones(lam.shape), np.ones(lam.shape)
     small = lam < _SERIES_LAMBDA
     if small.any():
         u = lam[small] ** 4
@@ -87,7 +90,8 @@ def _frequency_functions(lam):
         F[big] = np.stack([-x * (t - s * h), -x * (s - t * c), -x2 * (1.0 - c * h),
                            x2 * t * s, x2 * x * (t + s * h), -x2 * x * (s + t * c)], -1) / den[:, None]
         sign[big] = -np.sign(den)
-    return F, sign
+        distance[big] = np.abs(den)
+    return F, sign, distance
 
 
 @dataclass(frozen=True)
@@ -216,28 +220,91 @@ def _lambdas(beam, omega):
     return np.sqrt(np.abs(np.asarray(omega, dtype=float)))[..., None] * (l * (rhoA / EI) ** 0.25)
 
 
-def _assemble(beam, omega, scaled):
-    """Global D for omega of shape (K,) -> (K, m, m); ``scaled``: congruent dimensionless form."""
-    omega = np.atleast_1d(np.asarray(omega, dtype=float))
-    l, EI = np.asarray(beam.spans), np.asarray(beam.EI)
-    F, _ = _frequency_functions(_lambdas(beam, omega))  # (K, n_s, 6)
+def _elements(beam, F, fraction=1.0):
+    """Member matrices d of eq. (20) in SI units, F (K, n_s, 6) -> (K, n_s, 4, 4).
+
+    Members are spans (``fraction`` 1) or half spans (0.5).
+    """
+    l, EI = fraction * np.asarray(beam.spans), np.asarray(beam.EI)
     F1, F2, F3, F4, F5, F6 = np.moveaxis(F, -1, 0)
-    if scaled:  # rotations times l_ref, forces over EI_ref/l_ref^3: same inertia, O(1) entries
-        l_ref, EI_ref = l.mean(), EI.mean()
-        f, r = EI / EI_ref * (l_ref / l) ** 3, l / l_ref
-    else:
-        f, r = EI / l ** 3, l
-    r2 = r * r
-    d = np.stack([np.stack([F6, -F4 * r, F5, F3 * r], -1),
-                  np.stack([-F4 * r, F2 * r2, -F3 * r, F1 * r2], -1),
-                  np.stack([F5, -F3 * r, F6, F4 * r], -1),
-                  np.stack([F3 * r, F1 * r2, F4 * r, F2 * r2], -1)], -2) * f[:, None, None]
-    n_dof = 2 * (beam.n_spans + 1)
-    full = np.zeros((omega.size, n_dof, n_dof))
+    l2 = l * l
+    return np.stack([np.stack([F6, -F4 * l, F5, F3 * l], -1),
+                     np.stack([-F4 * l, F2 * l2, -F3 * l, F1 * l2], -1),
+                     np.stack([F5, -F3 * l, F6, F4 * l], -1),
+                     np.stack([F3 * l, F1 * l2, F4 * l, F2 * l2], -1)], -2) * (EI / l ** 3)[:, None, None]
+
+
+def _assemble(beam, omega):
+    """Global D of eq. (21) for omega of shape (K,) -> (K, m, m)."""
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    F, _, _ = _frequency_functions(_lambdas(beam, omega))  # (K, n_s, 6)
+    d = _elements(beam, F)
+    keep = _free_dofs(beam)
+    full = np.zeros((omega.size, keep.size, keep.size))
     for j in range(beam.n_spans):
         full[:, 2 * j:2 * j + 4, 2 * j:2 * j + 4] += d[:, j]
-    keep = np.flatnonzero(_free_dofs(beam))
+    keep = np.flatnonzero(keep)
     return full[:, keep[:, None], keep[None, :]]
+
+
+def _member_j0(lam, sign):
+    """Clamped-clamped member frequencies below lam (Williams & Wittrick 1970), int array."""
+    i = np.floor(lam / np.pi)
+    return np.rint(i - 0.5 * (1.0 - (1.0 - 2.0 * (i % 2)) * sign)).astype(int)
+
+
+def _count(beam, omega):
+    """Wittrick-Williams J = J0 + s{D} for omega of shape (K,) -> int array (K,).
+
+    Near a member's clamped-clamped pole D is dominated by a huge rank-one term and the
+    signs of its other eigenvalues drown in round-off.  Any exact subdivision gives the
+    same J, so each span is used either whole or as two halves joined at a free mid node,
+    whichever is farther from its poles (|cos lam - sech lam|): the poles of the whole,
+    lam ~ (j + 1/2) pi, and of the halves, lam ~ (2j + 1) pi, are pi/2 apart.  A span used
+    whole gets a decoupled unit block on its unused mid-node DOFs (no negative eigenvalue).
+    """
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    K, n_s = omega.size, beam.n_spans
+    lam = _lambdas(beam, omega)
+    F1, s1, c1 = _frequency_functions(lam)
+    F2, s2, c2 = _frequency_functions(0.5 * lam)
+    split = c2 > c1  # (K, n_s)
+    whole, half = _elements(beam, F1), _elements(beam, F2, 0.5)
+    # extended nodes 0..2 n_s: even = supports/joints, odd = mid-span nodes (always free)
+    keep = np.ones(2 * (2 * n_s + 1), dtype=bool)
+    free = _free_dofs(beam)
+    keep[0::4], keep[1::4] = free[0::2], free[1::2]  # original node j is extended node 2j
+    D = np.zeros((K, keep.size, keep.size))
+    eye = np.eye(2)
+    for r in range(n_s):
+        a = 4 * r
+        ends = np.array([a, a + 1, a + 4, a + 5])
+        sp = split[:, r, None, None]
+        D[:, ends[:, None], ends[None, :]] += np.where(sp, 0.0, whole[:, r])
+        D[:, a:a + 4, a:a + 4] += np.where(sp, half[:, r], 0.0)
+        D[:, a + 2:a + 6, a + 2:a + 6] += np.where(sp, half[:, r], 0.0)
+    # Congruence with the wave scales of each node, EI beta^3 for w and EI beta for theta
+    # (beta = max(lam, 1)/l of the adjacent members), brings every entry to O(1): the sign
+    # of the eigenvalue that crosses zero is then resolved to a few ulps of omega.
+    l, EI = np.asarray(beam.spans), np.asarray(beam.EI)
+    beta = np.maximum(lam, 1.0) / l  # (K, n_s)
+    beta_half = np.maximum(0.5 * lam, 1.0) / (0.5 * l)
+    kw, kt = EI * beta ** 3, EI * beta
+    node_w = np.maximum(np.concatenate([kw[:, :1], kw], 1), np.concatenate([kw, kw[:, -1:]], 1))
+    node_t = np.maximum(np.concatenate([kt[:, :1], kt], 1), np.concatenate([kt, kt[:, -1:]], 1))
+    scale = np.empty((K, keep.size))
+    scale[:, 0::4], scale[:, 1::4] = node_w, node_t
+    scale[:, 2::4], scale[:, 3::4] = EI * beta_half ** 3, EI * beta_half
+    scale = 1.0 / np.sqrt(scale)
+    D *= scale[:, :, None] * scale[:, None, :]
+    for r in range(n_s):  # a span used whole: unit block on its idle mid node
+        a = 4 * r
+        D[:, a + 2:a + 4, a + 2:a + 4] += np.where(split[:, r, None, None], 0.0, eye)
+    idx = np.flatnonzero(keep)
+    D = D[:, idx[:, None], idx[None, :]]
+    neg = (np.linalg.eigvalsh(D) < 0).sum(-1) if D.shape[-1] else np.zeros(K, int)
+    j0 = np.where(split, 2 * _member_j0(0.5 * lam, s2), _member_j0(lam, s1)).sum(-1)
+    return j0 + neg
 
 
 def dynamic_stiffness(beam: Beam, omega) -> np.ndarray:
@@ -255,7 +322,7 @@ def dynamic_stiffness(beam: Beam, omega) -> np.ndarray:
         Symmetric, in SI units (N/m, N, N m); DOFs node by node, ``w_j`` (m) of a free
         outer end then ``theta_j`` (rad) of every node that is not clamped.
     """
-    D = _assemble(beam, omega, scaled=False)
+    D = _assemble(beam, omega)
     return D[0] if np.ndim(omega) == 0 else D
 
 
@@ -266,18 +333,9 @@ def clamped_member_count(beam: Beam, omega):
     (Williams & Wittrick 1970).  Returns int for scalar ``omega``, else an int array.
     """
     lam = _lambdas(beam, omega)
-    _, sign = _frequency_functions(lam)
-    i = np.floor(lam / np.pi)
-    j0 = (i - 0.5 * (1.0 - (1.0 - 2.0 * (i % 2)) * sign)).sum(-1)
-    j0 = np.rint(j0).astype(int)
+    _, sign, _ = _frequency_functions(lam)
+    j0 = _member_j0(lam, sign).sum(-1)
     return int(j0) if np.ndim(omega) == 0 else j0
-
-
-def _count(beam, omega):
-    """Wittrick-Williams J for omega of shape (K,) -> int array (K,)."""
-    D = _assemble(beam, omega, scaled=True)
-    neg = (np.linalg.eigvalsh(D) < 0).sum(-1) if D.shape[-1] else np.zeros(len(D), int)
-    return clamped_member_count(beam, np.asarray(omega)) + neg
 
 
 def count_below(beam: Beam, omega):

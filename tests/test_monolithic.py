@@ -1,0 +1,224 @@
+"""The monolithic solver against closed forms, the paper's statements and its own convergence."""
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from master.coupled import CONTACT, FLIGHT, CoupledSystem
+from master.impact import ImpactSettings
+from master.monolithic import solve
+from master.scenario import Scenario, paper_scenario
+from vbi_bridge.beam import Beam
+from vbi_vehicle.kinematics import SpeedLaw
+from vbi_vehicle.vehicle import Vehicle
+
+MOVING_FORCE_DD = {0.1: 1.0965, 0.3: 1.4105, 0.5: 1.7054, 0.6: 1.7311, 0.8: 1.6762}  # NOTES.md section 2
+
+
+def moving_force_deflection(x, t, P, l, EI, v, omega1, n_terms=200):
+    """Undamped simply supported beam under a constant force P moving at v (NOTES.md section 2)."""
+    alpha = math.pi * v / (omega1 * l)
+    j = np.arange(1, n_terms + 1)[:, None]
+    terms = np.sin(j * math.pi * x / l) * (np.sin(j * math.pi * v * t / l) - alpha / j * np.sin(j**2 * omega1 * t)) \
+        / (j**2 * (j**2 - alpha**2))
+    return -2 * P * l**3 / (math.pi**4 * EI) * terms.sum(0)
+
+
+@pytest.mark.parametrize("alpha", sorted(MOVING_FORCE_DD))
+def test_kappa_to_zero_gives_moving_force_at_paper_steps(alpha):
+    result = solve(paper_scenario(alpha, kappa=1e-7, recontact="ignore"))
+    assert result.Dd == pytest.approx(MOVING_FORCE_DD[alpha], rel=5e-3)
+
+
+@pytest.mark.parametrize("alpha", [0.3, 0.6])
+def test_kappa_to_zero_gives_moving_force_at_fine_steps(alpha):
+    result = solve(paper_scenario(alpha, kappa=1e-7, recontact="ignore", steps=3000, integrator="newmark"))
+    assert result.Dd == pytest.approx(MOVING_FORCE_DD[alpha], rel=1e-3)
+
+
+def test_moving_force_history_matches_series():
+    """The whole mid-span history, not only its peak, against the closed-form series."""
+    sc = paper_scenario(0.5, kappa=1e-7, recontact="ignore", steps=2000, integrator="newmark", n_modes=8)
+    r = solve(sc)
+    l, EI = sc.beam.spans[0], sc.beam.EI[0]
+    omega1 = math.pi**2 * math.sqrt(EI / (sc.beam.rhoA[0] * l**4))
+    P = (sc.vehicles[0].M1 + sc.vehicles[0].M2) * sc.g
+    exact = moving_force_deflection(l / 2, r.t, P, l, EI, sc.speed.v0, omega1, n_terms=8)
+    assert np.max(np.abs(r.w[0] - exact)) < 2e-4 * np.max(np.abs(exact))
+
+
+def midspan_on_grid(result):
+    """Mid-span deflection once per time (a switch records its instant twice)."""
+    _, first = np.unique(result.t, return_index=True)
+    return result.w[0][first]
+
+
+@pytest.fixture(scope="module")
+def fine_paper_reference():
+    """Mid-span deflection of the smooth paper case at alpha = 0.5 with 25,600 Newmark steps."""
+    sc = paper_scenario(0.5, recontact="ignore")
+    return sc, midspan_on_grid(solve(sc.with_(steps=25600, integrator="newmark")))
+
+
+@pytest.mark.parametrize("integrator", ["wilson", "newmark"])
+def test_convergence_order_two_on_paper_case(integrator, fine_paper_reference):
+    """Max error of the mid-span history on the 1600-step grid, fitted over three halvings.
+    (Coarser grids are pre-asymptotic: with 8 modes the 7th has omega_7 h = 1.5 at 200 steps
+    and its phase error accumulates over ~300 rad during the crossing.)"""
+    sc, ref = fine_paper_reference
+    counts = np.array([1600, 3200, 6400])
+    err = [np.max(np.abs(midspan_on_grid(solve(sc.with_(steps=int(n), integrator=integrator)))[:: n // 1600]
+                         - ref[:: 25600 // 1600])) for n in counts]
+    order = np.polyfit(np.log(1.0 / counts), np.log(err), 1)[0]
+    assert 1.85 < order < 2.15, (order, err)
+
+
+def test_smooth_bridge_never_separates():
+    for alpha in np.arange(0.1, 1.01, 0.1):
+        r = solve(paper_scenario(float(alpha), recontact="no-impact"))
+        assert r.separations == [], alpha
+        assert r.min_contact_force_ratio > 0
+
+
+@pytest.mark.parametrize("alpha, separates", [(0.3, False), (0.55, False), (0.65, True), (0.7, True)])
+def test_rough_bridge_separation_as_the_paper_says(alpha, separates):
+    r = solve(paper_scenario(alpha, rough=True, recontact="no-impact"))
+    assert bool(r.separations) is separates
+    if separates:   # the contact force never turns tensile once separation is allowed
+        assert r.min_contact_force_ratio > -1e-6
+    else:
+        assert r.min_contact_force_ratio > 0
+
+
+def test_separation_found_inside_step_with_continuous_accelerations():
+    sc = paper_scenario(0.64, rough=True, recontact="no-impact")
+    r = solve(sc)
+    g = sc.g
+    assert len(r.separations) >= 2
+    for sep in r.separations:
+        assert abs(sep["pc_at_start"]) < 1e-6 * (sc.vehicles[0].M1 + sc.vehicles[0].M2) * g
+        assert abs(sep["accel_jump_y1"]) < 1e-3 * g and abs(sep["accel_jump_y2"]) < 1e-3 * g
+    # located inside steps: separation times are not on the time grid
+    h = r.crossing_time / sc.steps
+    offgrid = [abs(sep["t_start"] / h - round(sep["t_start"] / h)) for sep in r.separations]
+    assert max(offgrid) > 1e-3
+
+
+def test_ignore_allows_tension_and_others_do_not():
+    ignore = solve(paper_scenario(0.64, rough=True, recontact="ignore"))
+    assert ignore.min_contact_force_ratio < -0.1
+    assert ignore.separations == [] and ignore.impacts == []
+
+
+def test_recontact_gap_closes_at_located_time():
+    sc = paper_scenario(0.64, rough=True, recontact="no-impact")
+    system = CoupledSystem(sc.bridge(), sc.fleet(), sc.speed, sc.g)
+    r = solve(sc)
+    for sep in r.separations[:-1]:
+        k = np.searchsorted(r.t, sep["t_end"])
+        assert r.t[k] == pytest.approx(sep["t_end"], abs=1e-12)
+        assert r.mode[0, k - 1] == FLIGHT or r.t[k - 1] == sep["t_start"]
+        assert abs(r.y1[0, k] - (r.y1[0, k])) == 0  # y1 recorded
+    assert system.t_leave[0] == pytest.approx(r.crossing_time)
+
+
+def test_plastic_impact_conserves_momentum_and_loses_half_mu_dv2():
+    """J = mu (u' - y1'), modal momenta balance, and the kinetic energy lost is
+    mu/2 (a^2 - c^2), a = w' - y1' the material approach velocity, c = v (w_x + r') the
+    convective part of u'; with c = 0 that is NOTES.md's mu/2 (u' - y1')^2."""
+    sc = paper_scenario(0.64, rough=True, recontact="plastic")
+    system = CoupledSystem(sc.bridge(), sc.fleet(), sc.speed, sc.g)
+    state = system.enter_and_leave(system.initial_state(), 1e-12)
+    for _ in range(60):
+        state = system.advance(state, 1e-3)
+    rng = np.random.default_rng(1)
+    state = state.with_vehicle(0, mode=FLIGHT, F=0.0)
+    state = system.equilibrate(replace(state, qd=rng.normal(size=state.qd.shape) * 1e-3))
+    state = state.with_vehicle(0, y1d=float(state.ud[0]) - 0.05)
+    J, wheels, dqd = system.plastic_impulses(state, 0)
+    M1, m = sc.vehicles[0].M1, system.bridge.modes.mass
+    phi = system.bridge.modes.shapes(system.positions(state.t)[[0]], (0,))[0][:, 0]
+    y1d_after = state.y1d[0] + J[0] / M1
+    qd_after = state.qd + dqd
+    np.testing.assert_allclose(m * dqd, -phi * J[0], rtol=1e-12)          # modal momentum balance
+    assert y1d_after == pytest.approx(phi @ qd_after + (state.ud[0] - phi @ state.qd), rel=1e-12)
+    ke = lambda y1d, qd: 0.5 * M1 * y1d**2 + 0.5 * np.sum(m * qd**2)      # noqa: E731
+    mu = 1.0 / (1.0 / M1 + np.sum(phi**2 / m))
+    dv = state.ud[0] - state.y1d[0]
+    a, c = phi @ state.qd - state.y1d[0], state.ud[0] - phi @ state.qd
+    assert abs(c) > 1e-3 * abs(a)      # the convective part matters here
+    assert ke(state.y1d[0], state.qd) - ke(y1d_after, qd_after) == pytest.approx(0.5 * mu * (a**2 - c**2), rel=1e-9)
+    assert J[0] == pytest.approx(mu * dv, rel=1e-12)
+
+
+def test_impact_matching_meets_constraints_and_tends_to_plastic():
+    base = paper_scenario(0.64, rough=True, recontact="impact")
+    gaps = []
+    for dt_max in (0.3, 0.03, 0.003):
+        settings = ImpactSettings(dt_max=dt_max, dt_min=dt_max / 100)
+        r = solve(base.with_(impact=settings))
+        first = r.impacts[0]
+        assert first["success"], first["message"]
+        assert min(first["constraints"].values()) >= -1e-6     # eqs. 67-73 hold at the solution
+        assert first["dt"] <= dt_max * r.crossing_time / base.steps * (1 + 1e-9)
+        gaps.append(abs(first["impulse"] - first["plastic_impulse"]) / first["plastic_impulse"])
+    assert gaps[0] > gaps[1] > gaps[2]
+    assert gaps[2] < 2e-3
+
+
+def test_impact_velocity_change_is_the_impulse_response():
+    """Fig. 12's velocity jump: the deck takes the pulse's impulse at the wheel,
+    dw'(x) = -sum_j Phi_j(x) Phi_j(x2) I / m_j (up to the deck's own motion during dt)."""
+    sc = paper_scenario(0.64, rough=True, recontact="impact")
+    r = solve(sc)
+    modes = sc.bridge().modes
+    for imp in r.impacts:
+        vel = imp["velocity"]
+        phi_x = modes.shapes(np.asarray(vel["x"]), (0,))[0]
+        phi_0 = modes.shapes(np.array([imp["x"]]), (0,))[0][:, 0]
+        expected = -(phi_x.T @ (phi_0 * imp["impulse"] / modes.mass))
+        change = vel["after"] - vel["before"]
+        assert np.max(np.abs(change - expected)) < 0.05 * np.max(np.abs(expected))
+        assert np.max(np.abs(change)) > 0.05 * np.max(np.abs(vel["before"]))
+
+
+def test_three_span_moving_forces_match_direct_modal_integration():
+    """Vehicles that act as moving forces (1 kg wheels, bodies on a very soft suspension) on a
+    3-span bridge: the solver's bridge equals the moving-force modal ODE solved by scipy."""
+    from scipy.integrate import solve_ivp
+    from vbi_bridge.modes import modal_basis
+
+    beam = Beam((20.0, 30.0, 20.0), (4e10, 6e10, 4e10), (9e3, 1.1e4, 9e3))
+    vehicles = tuple(Vehicle(M1=1.0, M2=2e4, k=2e4 * 0.05**2, c=0.0, offset=o) for o in (0.0, 15.0, 35.0))
+    speed = SpeedLaw(30.0)
+    sc = Scenario(beam, vehicles, speed, n_modes=10, steps=8000, recontact="ignore", integrator="newmark")
+    r = solve(sc)
+    modes = modal_basis(beam, 10)
+    P = np.array([(v.M1 + v.M2) * sc.g for v in vehicles])
+    offsets = np.array([v.offset for v in vehicles])
+
+    def rhs(t, z):
+        q, qd = z[:10], z[10:]
+        x = speed.position(t, offsets)
+        on = (x >= 0) & (x <= beam.length)
+        f = -(modes.shapes(np.clip(x, 0, beam.length), (0,))[0] @ (P * on))
+        return np.concatenate([qd, (f - modes.stiffness * q) / modes.mass])
+
+    t, first = np.unique(r.t, return_index=True)   # a switch records its instant twice
+    sol = solve_ivp(rhs, (0, t[-1]), np.zeros(20), t_eval=t, rtol=1e-10, atol=1e-12, max_step=t[-1] / 2000)
+    phi_mid = modes.shapes(np.asarray(sc.monitors), (0,))[0]
+    w_ref = phi_mid.T @ sol.y[:10]
+    assert np.max(np.abs(r.w[:, first] - w_ref)) < 3e-3 * np.max(np.abs(w_ref))  # 2nd-order error of 8000 steps
+
+
+def test_convoy_enters_and_leaves_in_order():
+    beam = Beam.uniform((20.0, 20.0), 5e10, 1e4)
+    vehicles = tuple(Vehicle(M1=5e3, M2=2e4, k=2e4 * 40.0, c=2e3, offset=o) for o in (0.0, 12.0))
+    r = solve(Scenario(beam, vehicles, SpeedLaw(20.0, a=1.0), recontact="no-impact"))
+    for s, offset in enumerate((0.0, 12.0)):
+        on = np.flatnonzero(r.mode[s] == CONTACT)
+        assert r.x[s, on].min() == pytest.approx(0.0, abs=1e-9)
+        assert r.x[s, on].max() == pytest.approx(40.0, abs=1e-9)
+    assert r.t[-1] == pytest.approx(r.crossing_time)
+    assert np.all(np.isfinite(r.w)) and r.Dd > 1.0
