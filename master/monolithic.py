@@ -46,7 +46,6 @@ def solve(scenario, *, progress=None) -> Result:
 class _Runner:
     def __init__(self, system: CoupledSystem, scenario):
         self.system, self.scenario = system, scenario
-        self.recontact = scenario.recontact
         self.t0 = float(system.t_enter.min())
         self.h = scenario.crossing_time / scenario.steps
         self.n_total = scenario.steps + int(np.ceil(scenario.free_time / self.h - 1e-9))
@@ -62,8 +61,9 @@ class _Runner:
         self.state = sysm.enter_and_leave(self.state, self.tol)
         self.recorder.add(self.state)
         kinematic = sysm.kinematic_times()
+        t_end = self.t0 + self.scenario.crossing_time + self.scenario.free_time
         for k in range(1, self.n_total + 1):
-            t_target = self.t0 + k * self.h
+            t_target = min(self.t0 + k * self.h, t_end)
             for _ in range(MAX_EVENTS_PER_STEP):
                 if self.state.t >= t_target - self.tol:
                     break
@@ -110,13 +110,12 @@ class _Runner:
     def detect(self, state: State, trial: State):
         """Vehicles whose contact force turns tensile or whose gap closes within the step."""
         events = []
-        if self.recontact != "ignore":
-            for s in np.flatnonzero(state.mode == CONTACT):
-                if trial.F[s] < 0.0 <= state.F[s]:
-                    events.append((s, "separation"))
-            for s in np.flatnonzero(state.mode == FLIGHT):
-                if trial.gap[s] < 0.0:
-                    events.append((s, "recontact"))
+        for s in np.flatnonzero(state.mode == CONTACT):
+            if trial.F[s] < 0.0 <= state.F[s] and self.scenario.treatment(s) != "ignore":
+                events.append((s, "separation"))
+        for s in np.flatnonzero(state.mode == FLIGHT):
+            if trial.gap[s] < 0.0:
+                events.append((s, "recontact"))
         return events
 
     def accept(self, state):
@@ -141,13 +140,13 @@ class _Runner:
         self.recorder.separation_ended(s, t2, x2)
         approach = float(before.ud[s] - before.y1d[s])
         record = dict(vehicle=int(s), t=t2, x=x2, xi=x2 / sysm.bridge.modes.beam.length,
-                      approach_velocity=approach, kind=self.recontact,
+                      approach_velocity=approach, kind=self.scenario.treatment(s),
                       criteria_met=bool(recontact_criteria(before.y1[s], before.u[s], self.scenario.impact)))
-        if self.recontact == "no-impact":
+        if self.scenario.treatment(s) == "no-impact":
             self.accept(self.attach(before, s))
             return
         J, wheels, dqd = sysm.plastic_impulses(before, s)
-        if self.recontact == "plastic":
+        if self.scenario.treatment(s) == "plastic":
             y1d = before.y1d.copy()
             y1d[wheels] += J / sysm.fleet.M1[wheels]
             kicked = replace(before, qd=before.qd + dqd, y1d=y1d)

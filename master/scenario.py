@@ -47,7 +47,8 @@ class Scenario:
     damping : modal damping ratio (-); g : gravity (m/s^2);
     integrator : 'wilson' | 'newmark'; theta : Wilson's theta;
     steps : time steps over the crossing (first entry to last exit);
-    recontact : 'ignore' | 'no-impact' | 'impact' | 'plastic' (all vehicles);
+    recontact : 'ignore' | 'no-impact' | 'impact' | 'plastic', for all vehicles or a tuple
+        with one per vehicle;
     impact : ImpactSettings; free_time : free vibration after the last exit (s);
     monitors : positions of deflection/moment output (m), default the mid-span of every span.
     """
@@ -80,14 +81,24 @@ class Scenario:
         check_positive("g", self.g)
         check_nonnegative("free_time", self.free_time)
         make_stepper(self.integrator, self.theta)
-        if self.recontact not in RECONTACT:
-            raise ParameterError("recontact", self.recontact, f"must be one of {', '.join(RECONTACT)}")
+        treatments = (self.recontact,) if isinstance(self.recontact, str) else tuple(self.recontact)
+        if len(treatments) not in (1, len(vehicles)):
+            raise ParameterError("recontact", self.recontact, f"give one treatment or one per vehicle ({len(vehicles)})")
+        for value in treatments:
+            if value not in RECONTACT:
+                raise ParameterError("recontact", value, f"must be one of {', '.join(RECONTACT)}")
+        if hasattr(self.roughness, "check_covers"):   # a measured profile must span the bridge
+            self.roughness.check_covers(self.beam.length)
         if self.monitors is None:
             nodes = self.beam.nodes
             object.__setattr__(self, "monitors", tuple(0.5 * (nodes[:-1] + nodes[1:])))
         # the group must get across: raises if it stops on the bridge
         for v in vehicles:
             self.speed.time_at(self.beam.length, v.offset)
+
+    def treatment(self, s: int) -> str:
+        """Re-contact treatment of vehicle ``s``."""
+        return self.recontact if isinstance(self.recontact, str) else self.recontact[s]
 
     def with_(self, **changes) -> "Scenario":
         return replace(self, **changes)

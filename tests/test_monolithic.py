@@ -222,3 +222,57 @@ def test_convoy_enters_and_leaves_in_order():
         assert r.x[s, on].max() == pytest.approx(40.0, abs=1e-9)
     assert r.t[-1] == pytest.approx(r.crossing_time)
     assert np.all(np.isfinite(r.w)) and r.Dd > 1.0
+
+
+def test_free_vibration_after_exit_conserves_energy_with_newmark():
+    """After the vehicle leaves, the undamped bridge vibrates freely; the trapezoidal rule
+    conserves the modal energy of a linear undamped system exactly."""
+    sc = paper_scenario(0.5, recontact="no-impact", integrator="newmark", free_time=0.5)
+    system = CoupledSystem(sc.bridge(), sc.fleet(), sc.speed, sc.g)
+    r = solve(sc)
+    assert r.t[-1] == pytest.approx(r.crossing_time + 0.5, rel=1e-9)
+    after = r.t > r.crossing_time
+    assert np.all(r.mode[0, after] == 4) and np.ptp(r.w[0, after]) > 0
+    # D factors count only the crossing
+    assert r.Dd == pytest.approx(solve(sc.with_(free_time=0.0)).Dd, rel=1e-12)
+    # the free phase's step: modal energy constant
+    rng = np.random.default_rng(0)
+    state = replace(system.initial_state(), q=rng.normal(size=8) * 1e-3, qd=rng.normal(size=8) * 1e-2,
+                    mode=np.array([4]))
+    state = system.equilibrate(state)
+    modes = system.bridge.modes
+    energy = lambda st: 0.5 * np.sum(modes.mass * st.qd**2 + modes.stiffness * st.q**2)  # noqa: E731
+    e0 = energy(state)
+    for _ in range(500):
+        state = system.advance(state, 1e-3)
+    assert energy(state) == pytest.approx(e0, rel=1e-12)
+
+
+def test_damped_free_vibration_decays():
+    sc = paper_scenario(0.5, recontact="no-impact", integrator="newmark", free_time=2.0, damping=0.02)
+    r = solve(sc)
+    w = r.w[0][r.t > r.crossing_time]
+    first, last = np.abs(w[: len(w) // 10]).max(), np.abs(w[-len(w) // 10:]).max()
+    omega1 = sc.bridge().modes.omega[0]
+    expected = np.exp(-0.02 * omega1 * 2.0 * 0.9)
+    assert last / first == pytest.approx(expected, rel=0.3)
+
+
+def test_per_vehicle_treatment_and_writers(tmp_path):
+    beam = Beam.uniform((25.0,), 5e10, 1e4)
+    from vbi_bridge.roughness import Harmonic
+    vehicles = tuple(Vehicle.from_ratios(6e4, 0.25, 12.0, 0.125, offset=o) for o in (0.0, 10.0))
+    sc = Scenario(beam, vehicles, SpeedLaw(40.0), roughness=Harmonic(-0.004, 2.5),
+                  recontact=("ignore", "no-impact"), steps=400)
+    r = solve(sc)
+    assert {sep["vehicle"] for sep in r.separations} <= {1}
+    r.write_csv(tmp_path / "h.csv")
+    r.write_json(tmp_path / "s.json", full=True)
+    table = np.genfromtxt(tmp_path / "h.csv", delimiter=",", names=True)
+    np.testing.assert_array_equal(table["t"], r.t)
+    np.testing.assert_array_equal(table["pc_1"], r.pc[1])
+    import json
+    data = json.loads((tmp_path / "s.json").read_text())
+    assert data["Dd"] == r.Dd and data["n_steps"] == r.n_steps
+    with pytest.raises(ValueError):
+        sc.with_(recontact=("ignore",) * 3)
