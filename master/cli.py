@@ -50,6 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = _Parser(prog="vbi-cosim", description="Vehicle-bridge interaction with separation and impact "
                      "(Cheng, Au, Cheung & Zheng 1999).")
+    parser.add_argument("--out", default="results", help="output folder of the reproduction (default results/)")
+    parser.add_argument("--workers", type=_positive_int, default=2, help="worker processes (default 2)")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
 
     modes = sub.add_parser("modes", help="natural frequencies of a continuous beam (dynamic stiffness method)")
@@ -140,13 +142,22 @@ def cmd_run(args):
     return 0
 
 
+def cmd_reproduce(args):
+    from master.reproduce import print_table, reproduce
+
+    print(f"Reproducing Cheng et al. (1999), section 3, into {args.out}/ ...", file=sys.stderr)
+    summary = reproduce(args.out, workers=args.workers)
+    print_table(summary)
+    print(f"\nwrote {len(summary['files'])} files into {args.out}/")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(sys.argv[1:] if argv is None else argv)
         if args.command is None:
-            parser.print_help()
-            return 0
+            return cmd_reproduce(args)
         return {"modes": cmd_modes, "run": cmd_run}[args.command](args)
     except (UsageError, *PARAMETER_ERRORS) as exc:
         print(f"vbi-cosim: error: {exc}", file=sys.stderr)

@@ -86,6 +86,12 @@ class _Runner:
 
     def step_to(self, t_next):
         """Step to t_next, or to the first event before it, and handle that event."""
+        # a wheel put on the deck in tension (entering, or re-attached, where the deck
+        # curves away faster than gravity allows) leaves it at once
+        for s in np.flatnonzero((self.state.mode == CONTACT) & (self.state.F < 0.0)):
+            if self.scenario.treatment(s) != "ignore":
+                self.recorder.drop_last(self.state.t)   # that instant's tension never acts
+                self.separate(s)
         sysm, state = self.system, self.state
         h = t_next - state.t
         trial = sysm.advance(state, h)

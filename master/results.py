@@ -152,6 +152,11 @@ class Recorder:
         self.rows.append((state.t, w, M, state.F.copy(), state.y1.copy(), state.y2.copy(),
                           self.system.positions(state.t), state.mode.copy()))
 
+    def drop_last(self, t):
+        """Forget the last row if it is at time t."""
+        if self.rows and self.rows[-1][0] == t:
+            self.rows.pop()
+
     def separation_started(self, s, t, x, **extra):
         self._open[s] = dict(vehicle=int(s), t_start=t, x_start=x, **extra)
 

@@ -81,7 +81,7 @@ def test_smooth_bridge_never_separates():
         assert r.min_contact_force_ratio > 0
 
 
-@pytest.mark.parametrize("alpha, separates", [(0.3, False), (0.55, False), (0.65, True), (0.7, True)])
+@pytest.mark.parametrize("alpha, separates", [(0.3, False), (0.55, False), (0.65, True), (0.7, True), (0.75, True)])
 def test_rough_bridge_separation_as_the_paper_says(alpha, separates):
     r = solve(paper_scenario(alpha, rough=True, recontact="no-impact"))
     assert bool(r.separations) is separates

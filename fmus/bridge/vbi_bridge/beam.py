@@ -49,7 +49,7 @@ _SERIES = _series_coefficients()
 
 
 def _frequency_functions(lam):
-    """F_1..F_6 of eqs. (11)-(16) and the sign of 1 - cosh(lam) cos(lam).
+    """F_1..F_6 of eqs. (11)-(16), the sign of 1 - cosh(lam) cos(lam), distance to a pole.
 
     Parameters
     ----------
@@ -154,9 +154,9 @@ class Beam:
     @classmethod
     def uniform(cls, spans, EI, rhoA, left="pinned", right="pinned") -> "Beam":
         """Beam with one section on every span (scalar ``EI``, ``rhoA`` broadcast)."""
-        spans = np.atleast_1d(np.asarray(spans, dtype=float))
-        n_s = spans.size
-        return cls(tuple(spans), _broadcast(EI, n_s, "EI"), _broadcast(rhoA, n_s, "rhoA"), left, right)
+        n_s = np.size(spans)
+        EI, rhoA = (v if np.ndim(v) else (v,) * n_s for v in (EI, rhoA))
+        return cls(spans if np.ndim(spans) else (spans,), EI, rhoA, left, right)
 
     @property
     def n_spans(self) -> int:
@@ -193,13 +193,6 @@ class Beam:
         nodes = self.nodes
         span = np.searchsorted(nodes[1:-1], x, side="right")
         return span, x - nodes[span]
-
-
-def _broadcast(value, n_s, name):
-    arr = np.atleast_1d(np.asarray(value, dtype=float)) if np.ndim(value) else np.full(n_s, value, float)
-    if arr.size == 1:
-        arr = np.full(n_s, arr[0])
-    return tuple(arr)
 
 
 def _free_dofs(beam):
@@ -330,7 +323,17 @@ def clamped_member_count(beam: Beam, omega):
     """J0: clamped-clamped member natural frequencies below ``omega``, summed over spans.
 
     J0 = i - [1 - (-1)^i sgn(1 - cosh lam cos lam)]/2 with i = floor(lam/pi) per span
-    (Williams & Wittrick 1970).  Returns int for scalar ``omega``, else an int array.
+    (Williams & Wittrick 1970).
+
+    Parameters
+    ----------
+    beam : Beam
+    omega : float or array_like, shape (K,)
+        Circular frequency (rad/s).
+
+    Returns
+    -------
+    int or ndarray of int, shape (K,)
     """
     lam = _lambdas(beam, omega)
     _, sign, _ = _frequency_functions(lam)
@@ -339,16 +342,39 @@ def clamped_member_count(beam: Beam, omega):
 
 
 def count_below(beam: Beam, omega):
-    """Number J of natural frequencies strictly below ``omega`` (rad/s); int or int array."""
+    """Wittrick-Williams count J = J0 + s{D}: natural frequencies strictly below ``omega``.
+
+    Parameters
+    ----------
+    beam : Beam
+    omega : float or array_like
+        Circular frequency (rad/s).
+
+    Returns
+    -------
+    int or ndarray of int, shape of ``omega``
+    """
     J = _count(beam, np.atleast_1d(np.asarray(omega, dtype=float)))
     return int(J[0]) if np.ndim(omega) == 0 else J.reshape(np.shape(omega))
 
 
 def natural_frequencies(beam: Beam, n: int) -> np.ndarray:
-    """First ``n`` natural frequencies (rad/s), ascending; a k-fold root appears k times.
+    """First ``n`` natural frequencies, ascending; a k-fold root appears k times.
 
     Each omega_i is bisected on the count (J(lo) <= i-1 < i <= J(hi)) down to adjacent
-    floating-point numbers, all roots at once; returns the lower end, omega_i in [lo, hi).
+    floating-point numbers, all roots at once, so no root is missed or doubled (also where
+    det D has a pole).
+
+    Parameters
+    ----------
+    beam : Beam
+    n : int
+        Number of frequencies, >= 1.
+
+    Returns
+    -------
+    omega : ndarray, shape (n,)
+        Natural circular frequencies (rad/s); the lower end of each final bracket.
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ParameterError("n", n, "must be an integer >= 1")

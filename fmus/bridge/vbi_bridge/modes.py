@@ -21,9 +21,9 @@ from .errors import ParameterError
 
 __all__ = ["Modes", "modal_basis", "mass_matrix", "stiffness_matrix"]
 
-# Rows: d^k/dxi^k of (cos, sin, e^{-lam xi}, e^{-lam(1-xi)}) divided by lam^k, as
-# (coefficient of cos, of sin) patterns and signs of the two exponentials.
-_TRIG = np.array([[1, 0, 0, 1], [0, 1, -1, 0], [-1, 0, 0, -1], [0, -1, 1, 0]], float)  # k: (cc, cs, sc, ss)
+# k-th xi-derivatives over lam^k of the basis: cos^(k) = cc cos + sc sin and
+# sin^(k) = cs cos + ss sin with row k = (cc, cs, sc, ss); the exponentials get the signs _EXP[k].
+_TRIG = np.array([[1, 0, 0, 1], [0, 1, -1, 0], [-1, 0, 0, -1], [0, -1, 1, 0]], float)
 _EXP = np.array([[1, 1], [-1, 1], [1, 1], [-1, 1]], float)
 
 
@@ -155,25 +155,25 @@ class Modes:
             d^k Phi_i / dx^k at x (units m^-k), in the order of ``derivs``.
         """
         # Hot path: few large numpy operations on stacked rows, no per-mode work.
+        if not set(derivs) <= {0, 1, 2, 3}:
+            raise ParameterError("derivs", derivs, "derivative orders must be 0, 1, 2 or 3")
         x = np.asarray(x, dtype=float).reshape(-1)
         if self._inner.size:
-            T = self._table.take(np.searchsorted(self._inner, x, side="right"), axis=2)
+            T = self._table.take(self._inner.searchsorted(x, side="right"), axis=2)
         else:
             T = self._table  # one span: (17, n, 1) broadcasts against x
         B = T[0:4] * x
-        B += T[4:8]                         # beta x_loc, beta x_loc - pi/2, -beta x_loc, beta x_loc - lam
-        np.cos(B[:2], out=B[:2])            # cos, sin
-        np.exp(B[2:], out=B[2:])            # e^{-beta x_loc}, e^{-beta (l - x_loc)}
-        PB = T[8:12] * B                    # a cos, b sin, c e1, d e2
-        out = []
-        for k in derivs:
-            if k not in (0, 1, 2, 3):
-                raise ParameterError("derivs", k, "derivative order must be 0, 1, 2 or 3")
+        B += T[4:8]                 # beta x_loc, beta x_loc - pi/2, -beta x_loc, beta x_loc - lam
+        trig, ex = B[:2], B[2:]
+        np.cos(trig, out=trig)      # cos, sin
+        np.exp(ex, out=ex)          # e^{-beta x_loc}, e^{-beta (l - x_loc)}
+        PB = T[8:12] * B            # a cos, b sin, c e1, d e2
         if 0 in derivs or 2 in derivs:
             R, S = PB[0] + PB[1], PB[2] + PB[3]
         if 1 in derivs or 3 in derivs:
-            X = T[12:14] * B[:2]            # -b cos, a sin
+            X = T[12:14] * trig     # -b cos, a sin
             I, D = X[0] + X[1], PB[3] - PB[2]
+        out = []
         for k in derivs:
             if k == 0:
                 out.append(R + S)
@@ -193,6 +193,16 @@ def modal_basis(beam: Beam, n: int) -> Modes:
     span gives Phi_i = sin(i pi x / l).  Sign: the first of Phi(0), Phi'(0) l/lam,
     Phi''(0) (l/lam)^2, Phi'''(0) (l/lam)^3 (first span) exceeding 1e-6 in size is > 0.
     A k-fold root gets a mass-orthonormalised k-dimensional null space.
+
+    Parameters
+    ----------
+    beam : Beam
+    n : int
+        Number of modes, >= 1.
+
+    Returns
+    -------
+    Modes
     """
     omega = natural_frequencies(beam, n)
     l = np.asarray(beam.spans)

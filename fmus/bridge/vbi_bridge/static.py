@@ -49,8 +49,8 @@ def _stiffness(beam):
 def _unit_cases(beam, x_e):
     """Exact responses to a unit upward force and to a unit kink at each of x_e (m,).
 
-    Returns (U, span, a, l, EI): U (2, m, n_dof) full nodal solutions (force, kink), and
-    for each case its span index, local position a (m), span length and EI.
+    Returns (U, span, a, EI): U (2, m, n_dof) full nodal solutions (force, kink), and
+    for each case its span index, local position a (m) and EI (N m^2).
     """
     span, a = beam.locate(x_e)
     l, EI = np.asarray(beam.spans)[span], np.asarray(beam.EI)[span]
@@ -63,7 +63,7 @@ def _unit_cases(beam, x_e):
     K, keep = _stiffness(beam)
     U = np.zeros_like(F)
     U[:, :, keep] = np.linalg.solve(K, F[:, :, keep].reshape(-1, keep.sum()).T).T.reshape(2, m, -1)
-    return U, span, a, l, EI
+    return U, span, a, EI
 
 
 def _particular(kind, xl, a, l, EI):
@@ -106,13 +106,14 @@ def influence_lines(beam: Beam, x_eval, x_load):
     for name, arr, lo_ok in (("x_eval", x_e, False), ("x_load", x_l, True)):
         if not np.all(np.isfinite(arr)):
             raise ParameterError(name, arr[~np.isfinite(arr)][0], "must be finite")
-        if not lo_ok and (arr.min(initial=0.0) < 0 or arr.max(initial=0.0) > L):
-            bad = arr[(arr < 0) | (arr > L)][0]
+        outside = (arr < 0) | (arr > L)
+        if not lo_ok and outside.any():
+            bad = arr[outside][0]
             raise ParameterError(name, bad, f"must lie on the bridge, in [0, {L}] m")
-    U, e_span, e_a, e_l, e_EI = _unit_cases(beam, x_e)
-    span, xl = beam.locate(x_l)
-    l = np.asarray(beam.spans)[span]
+    U, e_span, e_a, e_EI = _unit_cases(beam, x_e)
     on = (x_l >= 0) & (x_l <= L)
+    span, xl = beam.locate(np.where(on, x_l, 0.0))  # off-bridge loads: any finite dummy
+    l = np.asarray(beam.spans)[span]
     # Hermite interpolation as one product with the (n_dof, K) matrix of shape functions
     N = np.zeros((U.shape[-1], x_l.size))
     N[2 * span[:, None] + np.arange(4), np.arange(x_l.size)[:, None]] = _hermite(xl, l) * on[:, None]
