@@ -23,10 +23,11 @@ import numpy as np
 from vbi_bridge.bridge import ModalBridge
 from vbi_vehicle.vehicle import contact_force, step_contact, step_free
 
-__all__ = ["AHEAD", "CONTACT", "FLIGHT", "IMPACT", "GONE", "MODE_NAMES", "State", "CoupledSystem"]
+__all__ = ["AHEAD", "CONTACT", "FLIGHT", "IMPACT", "GONE", "TYRE", "MODE_NAMES", "State", "CoupledSystem"]
 
-AHEAD, CONTACT, FLIGHT, IMPACT, GONE = range(5)
-MODE_NAMES = ("ahead", "contact", "flight", "impact", "gone")
+AHEAD, CONTACT, FLIGHT, IMPACT, GONE, TYRE = range(6)
+MODE_NAMES = ("ahead", "contact", "flight", "impact", "gone", "tyre")
+MAX_NEWTON, NEWTON_TOL = 50, 1e-12
 
 
 @dataclass(frozen=True)
@@ -75,16 +76,18 @@ class State:
 
     @property
     def gap(self) -> np.ndarray:
-        """Wheel height above the deck, y1 - u (m); 0 for wheels in contact or off the bridge."""
-        airborne = (self.mode == FLIGHT) | (self.mode == IMPACT)
+        """Wheel height above the deck, y1 - u (m); 0 for wheels in rigid contact or off the
+        bridge (negative on a compressed tyre)."""
+        airborne = (self.mode == FLIGHT) | (self.mode == IMPACT) | (self.mode == TYRE)
         return np.where(airborne, self.y1 - self.u, 0.0)
 
 
 class CoupledSystem:
     """Bridge, fleet and speed law with the step of the coupled equations."""
 
-    def __init__(self, bridge: ModalBridge, fleet, speed, g: float):
-        self.bridge, self.fleet, self.speed, self.g = bridge, fleet, speed, g
+    def __init__(self, bridge: ModalBridge, fleet, speed, g: float, tyre=None):
+        """``tyre``: a vbi_vehicle.tyre.Tyre for compliant contact, None for rigid contact."""
+        self.bridge, self.fleet, self.speed, self.g, self.tyre = bridge, fleet, speed, g, tyre
         self.stepper = bridge.stepper
         self.weight = fleet.weight(g)
         length = bridge.modes.beam.length
@@ -117,7 +120,7 @@ class CoupledSystem:
         if len(entering):
             u = self.bridge.surface(state.q, state.qd, state.qdd, self.positions(t)[entering],
                                     self.speed.speed(t), self.speed.acceleration(t))[0]
-            mode[entering], F[entering] = CONTACT, self.weight[entering]
+            mode[entering], F[entering] = (CONTACT if self.tyre is None else TYRE), self.weight[entering]
             y1[entering], y2[entering], y2d[entering] = u, u, 0.0
         mode[leaving], F[leaving] = GONE, 0.0
         return self.equilibrate(replace(state, mode=mode, F=F, y1=y1, y2=y2, y2d=y2d))
@@ -132,53 +135,62 @@ class CoupledSystem:
         st, theta = self.stepper, self.stepper.theta
         t0, t1 = state.t, state.t + h
         mode = state.mode
-        C = np.flatnonzero(mode == CONTACT)
-        I = np.flatnonzero(mode == IMPACT)
+        C = np.flatnonzero(mode == CONTACT)          # rigid contact: y1 = u
+        T = np.flatnonzero(mode == TYRE)             # compliant contact: wheel on its tyre
+        I = np.flatnonzero(mode == IMPACT)           # prescribed impact pulse
         A = np.flatnonzero((mode == FLIGHT) | (mode == IMPACT))
-        loaded = np.concatenate([C, I])
-        nC = len(C)
+        X = np.concatenate([C, T])                   # wheels whose force is an unknown
+        loaded = np.concatenate([X, I])
+        nC, nX = len(C), len(X)
 
         def colloc(x0, x1):
             return x1 if h == 0 else x0 + theta * (x1 - x0)
 
-        # Batch columns: F_1 = 0, then each contact force in turn set to its axle load.
-        scale = self.weight[C]
-        F1 = np.zeros((len(loaded), 1 + nC))
-        F1[:nC, 1:] = np.diag(scale)
-        F1[nC:, :] = np.array([state.pulses[s](t1) for s in I])[:, None]
+        # Batch columns: F_1 = 0, then each unknown wheel force in turn set to its axle load;
+        # the step is affine in F_1, so the columns give it exactly.
+        scale = self.weight[X]
+        F1 = np.zeros((len(loaded), 1 + nX))
+        F1[:nX, 1:] = np.diag(scale)
+        F1[nX:, :] = np.array([state.pulses[s](t1) for s in I])[:, None]
         x_tau = self.positions(t0 + theta * h)[loaded]
         F_tau = colloc(state.F[loaded][:, None], F1)
         q, qd, qdd = self.bridge.step(h, state.q[:, None], state.qd[:, None], state.qdd[:, None], x_tau, F_tau)
 
         x1, v1, a1 = self.positions(t1), self.speed.speed(t1), self.speed.acceleration(t1)
-        u, ud, udd = self.bridge.surface(q, qd, qdd, x1[C], v1, a1)
+        u, ud, udd = self.bridge.surface(q, qd, qdd, x1[X], v1, a1)
         fleet_c = self.fleet.take(C)
         y2, y2d, y2dd = step_contact(st, h, fleet_c, state.y2[C][:, None], state.y2d[C][:, None],
-                                     state.y2dd[C][:, None], colloc(state.y1[C][:, None], u),
-                                     colloc(state.y1d[C][:, None], ud))
-        if nC:
-            pc = contact_force(fleet_c.M1[:, None], fleet_c.M2[:, None], udd, y2dd, self.g)
-            base = pc[:, 0]
-            jac = (pc[:, 1:] - base[:, None]) / scale[None, :]
-            F_c = np.linalg.solve(np.eye(nC) - jac, base)
-            weights = F_c / scale
+                                     state.y2dd[C][:, None], colloc(state.y1[C][:, None], u[:nC]),
+                                     colloc(state.y1d[C][:, None], ud[:nC]))
+        cols = dict(q=q, qd=qd, qdd=qdd, u=u, ud=ud, udd=udd, y2=y2, y2d=y2d, y2dd=y2dd)
+        if len(T):
+            Y, Yd, Ydd = (np.stack([getattr(state, a)[T], getattr(state, b)[T]], -1)[:, None, :]
+                          for a, b in (("y1", "y2"), ("y1d", "y2d"), ("y1dd", "y2dd")))
+            Y, Yd, Ydd = step_free(st, h, self.fleet.take(T), Y, Yd, Ydd,
+                                   colloc(state.F[T][:, None], F1[nC:nX]), self.g)
+            cols.update(TY=Y, TYd=Yd, TYdd=Ydd)
+        F_x = self._interface(cols, C, T, scale)
+        if nX:
+            weights = F_x / scale
 
             def combine(arr):  # a zero step returns the unchanged state as one column
-                return arr[..., 0] if arr.shape[-1] == 1 else arr[..., 0] + (arr[..., 1:] - arr[..., :1]) @ weights
+                if arr.shape[-1] == 1:
+                    return arr[..., 0]
+                return arr[..., 0] + (arr[..., 1:] - arr[..., :1]) @ weights
         else:
-            F_c = np.zeros(0)
-
             def combine(arr):
                 return arr[..., 0]
 
-        q, qd, qdd, u, ud, udd, y2, y2d, y2dd = map(combine, (q, qd, qdd, u, ud, udd, y2, y2d, y2dd))
-
+        out = {k: (combine(np.moveaxis(v, -1, -2)) if k.startswith("T") else combine(v)) for k, v in cols.items()}
         new = {name: getattr(state, name).copy() for name in
                ("y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "u", "ud", "F")}
-        new["y1"][C], new["y1d"][C], new["y1dd"][C] = u, ud, udd
-        new["u"][C], new["ud"][C] = u, ud
-        new["y2"][C], new["y2d"][C], new["y2dd"][C] = y2, y2d, y2dd
-        new["F"][C] = F_c
+        new["u"][X], new["ud"][X] = out["u"], out["ud"]
+        new["y1"][C], new["y1d"][C], new["y1dd"][C] = out["u"][:nC], out["ud"][:nC], out["udd"][:nC]
+        new["y2"][C], new["y2d"][C], new["y2dd"][C] = out["y2"], out["y2d"], out["y2dd"]
+        if len(T):
+            for key, (a, b) in (("TY", ("y1", "y2")), ("TYd", ("y1d", "y2d")), ("TYdd", ("y1dd", "y2dd"))):
+                new[a][T], new[b][T] = out[key][:, 0], out[key][:, 1]
+        new["F"][X] = F_x
 
         if len(A):  # wheels off the deck: flight (P = 0) or the impact pulse
             P0 = state.F[A]
@@ -190,9 +202,42 @@ class CoupledSystem:
             new["y1"][A], new["y2"][A] = Y[:, 0], Y[:, 1]
             new["y1d"][A], new["y2d"][A] = Yd[:, 0], Yd[:, 1]
             new["y1dd"][A], new["y2dd"][A] = Ydd[:, 0], Ydd[:, 1]
-            new["u"][A], new["ud"][A], _ = self.bridge.surface(q, qd, qdd, x1[A], v1, a1)
+            new["u"][A], new["ud"][A], _ = self.bridge.surface(out["q"], out["qd"], out["qdd"], x1[A], v1, a1)
             new["F"][A] = P1
-        return replace(state, t=t1, q=q, qd=qd, qdd=qdd, **new)
+        return replace(state, t=t1, q=out["q"], qd=out["qd"], qdd=out["qdd"], **new)
+
+    def _interface(self, cols, C, T, scale):
+        """Solve F_1 = p_c(F_1) (rigid, eq. 1) and F_1 = tyre force (compliant) from the
+        batch columns: directly when all wheels are rigid, else by Newton's method."""
+        nC, nX = len(C), len(C) + len(T)
+        if nX == 0:
+            return np.zeros(0)
+        fleet_c = self.fleet.take(C)
+        pc = contact_force(fleet_c.M1[:, None], fleet_c.M2[:, None], cols["udd"][:nC], cols["y2dd"], self.g)
+
+        def affine(arr):                      # value at F = 0 and d(value)/dF
+            arr = np.broadcast_to(arr, arr.shape[:-1] + (1 + nX,))
+            return arr[..., 0], (arr[..., 1:] - arr[..., :1]) / scale
+
+        pc0, dpc = affine(pc)
+        if not len(T):
+            return np.linalg.solve(np.eye(nC) - dpc, pc0)
+        from vbi_vehicle.tyre import tyre_force
+
+        e0, de = affine(cols["u"][nC:] - cols["TY"][..., 0])
+        ed0, ded = affine(cols["ud"][nC:] - cols["TYd"][..., 0])
+        weight_t = self.weight[T]
+        F = np.concatenate([pc0, weight_t])
+        for _ in range(MAX_NEWTON):
+            e, ed = e0 + de @ F, ed0 + ded @ F
+            Ft, dFe, dFed = tyre_force(self.tyre, weight_t, e, ed)
+            residual = np.concatenate([pc0 + dpc @ F - F[:nC], Ft - F[nC:]])
+            if np.max(np.abs(residual)) <= NEWTON_TOL * self.weight.max():
+                return F
+            jac = np.vstack([dpc, dFe[:, None] * de + dFed[:, None] * ded]) - np.eye(nX)
+            F = F - np.linalg.solve(jac, residual)
+        raise RuntimeError(f"tyre contact forces did not converge in {MAX_NEWTON} Newton iterations "
+                           f"(residual {np.max(np.abs(residual)):.3g} N)")
 
     # -- impacts -----------------------------------------------------------------------
     def plastic_impulses(self, state: State, s: int):

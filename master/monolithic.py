@@ -33,7 +33,7 @@ class SolverError(RuntimeError):
 def solve(scenario, *, progress=None) -> Result:
     """Simulate ``scenario`` (a Scenario) and return its Result."""
     start = time.perf_counter()
-    system = CoupledSystem(scenario.bridge(), scenario.fleet(), scenario.speed, scenario.g)
+    system = scenario.system()
     runner = _Runner(system, scenario)
     try:
         runner.run(progress)

@@ -11,7 +11,7 @@ import numpy as np
 
 from vbi_bridge.static import influence_lines
 
-from .coupled import MODE_NAMES
+from .coupled import MODE_NAMES, TYRE
 
 __all__ = ["Result", "Recorder", "magnification"]
 
@@ -167,10 +167,21 @@ class Recorder:
             rec.update(t_end=t, x_end=x, xi_start=rec["x_start"] / length, xi_end=x / length)
             self.separations.append(rec)
 
+    def _tyre_separations(self, t, F, x, mode):
+        """With compliant contact the tyre lets go by itself: intervals of zero tyre force."""
+        for s in range(F.shape[0]):
+            free = (mode[s] == TYRE) & (F[s] <= 0.0)
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], free.astype(int), [0]])))
+            for a, b in zip(edges[::2], edges[1::2]):
+                self.separation_started(s, float(t[a]), float(x[s, a]))
+                if b < len(t):
+                    self.separation_ended(s, float(t[b]), float(x[s, b]))
+
     def result(self, scenario, n_steps, wall_s) -> Result:
         sysm = self.system
         t, w, M, F, y1, y2, x, mode = (np.array(col) for col in zip(*self.rows))
         w, M, F, y1, y2, x, mode = (arr.T for arr in (w, M, F, y1, y2, x, mode))
+        self._tyre_separations(t, F, x, mode)
         for s in list(self._open):   # still in the air when leaving: ends at the exit
             self.separation_ended(s, float(sysm.t_leave[s]), sysm.bridge.modes.beam.length)
         crossing_time = float(sysm.t_leave.max())

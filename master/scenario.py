@@ -21,9 +21,10 @@ from vbi_vehicle.vehicle import GRAVITY, Fleet, Vehicle
 
 from .impact import ImpactSettings
 
-__all__ = ["Scenario", "paper_scenario", "PRESETS", "RECONTACT", "preset"]
+__all__ = ["Scenario", "paper_scenario", "PRESETS", "RECONTACT", "CONTACT_MODELS", "preset"]
 
 RECONTACT = ("ignore", "no-impact", "impact", "plastic")
+CONTACT_MODELS = ("rigid", "compliant")
 PRESETS = ("paper-smooth", "paper-rough")
 
 # Physical defaults of the paper presets (the paper gives only ratios).
@@ -50,7 +51,10 @@ class Scenario:
     recontact : 'ignore' | 'no-impact' | 'impact' | 'plastic', for all vehicles or a tuple
         with one per vehicle;
     impact : ImpactSettings; free_time : free vibration after the last exit (s);
-    monitors : positions of deflection/moment output (m), default the mid-span of every span.
+    monitors : positions of deflection/moment output (m), default the mid-span of every span;
+    contact : 'rigid' (the paper: the wheel follows the deck) or 'compliant' (a unilateral
+        tyre between wheel and deck, ``tyre``; separation and re-contact then happen by
+        themselves and ``recontact`` does not apply).
     """
 
     beam: Beam
@@ -67,6 +71,8 @@ class Scenario:
     impact: ImpactSettings = field(default_factory=ImpactSettings)
     free_time: float = 0.0
     monitors: tuple = None
+    contact: str = "rigid"
+    tyre: object = None
     name: str = "custom"
     meta: dict = field(default_factory=dict, compare=False)
 
@@ -87,6 +93,10 @@ class Scenario:
         for value in treatments:
             if value not in RECONTACT:
                 raise ParameterError("recontact", value, f"must be one of {', '.join(RECONTACT)}")
+        if self.contact not in CONTACT_MODELS:
+            raise ParameterError("contact", self.contact, f"must be one of {', '.join(CONTACT_MODELS)}")
+        if self.contact == "compliant" and self.tyre is None:
+            raise ParameterError("tyre", None, "compliant contact needs a tyre (vbi_vehicle.tyre.Tyre)")
         if hasattr(self.roughness, "check_covers"):   # a measured profile must span the bridge
             self.roughness.check_covers(self.beam.length)
         if self.monitors is None:
@@ -110,6 +120,12 @@ class Scenario:
 
     def fleet(self) -> Fleet:
         return Fleet.of(self.vehicles)
+
+    def system(self):
+        """The discrete coupled equations of this scenario (master.coupled.CoupledSystem)."""
+        from .coupled import CoupledSystem
+        return CoupledSystem(self.bridge(), self.fleet(), self.speed, self.g,
+                             self.tyre if self.contact == "compliant" else None)
 
     @property
     def crossing_time(self) -> float:

@@ -120,11 +120,14 @@ def free_matrices(fleet):
 def step_free(stepper, h, fleet, Y, Yd, Ydd, P_tau, g=GRAVITY):
     """Wheels and bodies in flight (P = 0) or under a wheel force P (N, upward), one step.
 
-    Y, Yd, Ydd : (N, 2) arrays of (y1, y2) and their rates; P_tau : (N,) at collocation.
+    Y, Yd, Ydd : (N, 2) arrays of (y1, y2) and their rates, or (N, K, 2) with K batch
+    columns; P_tau : (N,) or (N, K), the wheel force at the collocation time.
     """
     M, C, K = free_matrices(fleet)
-    f = np.zeros_like(Y)
-    f[:, 0] = -fleet.weight(g) + P_tau
+    if np.ndim(Y) == 3:
+        M, C, K = M[:, None], C[:, None], K[:, None]
+    f = np.zeros(np.broadcast_shapes(np.shape(Y), np.shape(P_tau) + (2,)))
+    f[..., 0] = np.reshape(-fleet.weight(g), (-1,) + (1,) * (f.ndim - 2)) + P_tau
     return stepper.step(h, M, C, K, Y, Yd, Ydd, f)
 
 

@@ -1,0 +1,103 @@
+#!/usr/bin/env python3
+"""Build the bridge and vehicle FMUs (FMI 2.0 co-simulation, pythonfmu) and validate them.
+
+    python build_fmus.py [--out DIR] [--axles N] [--force]
+
+Each FMU bundles its kernel package under its own name (vbi_bridge, vbi_vehicle), declares
+canGetAndSetFMUstate and canSerializeFMUstate, and must pass fmpy's validation with no
+problem.  A build is skipped when the sources, the options and the pythonfmu version are
+unchanged (content hash), so tests and the CLI can call ``build()`` cheaply.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+DEFAULT_OUT = ROOT / "build" / "fmus"
+
+FMUS = {  # model identifier: (slave script, bundled kernel package)
+    "VbiBridge": (ROOT / "fmus" / "bridge" / "vbi_bridge_fmu.py", ROOT / "fmus" / "bridge" / "vbi_bridge"),
+    "VbiVehicle": (ROOT / "fmus" / "vehicle" / "vbi_vehicle_fmu.py", ROOT / "fmus" / "vehicle" / "vbi_vehicle"),
+}
+
+
+class BuildError(RuntimeError):
+    """An FMU could not be built or failed validation."""
+
+
+def _sources(script: Path, package: Path):
+    files = [script] + sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
+    return files
+
+
+def _digest(name, script, package, newargs) -> str:
+    import pythonfmu
+    h = hashlib.sha256()
+    h.update(json.dumps([name, newargs, pythonfmu.__version__, sys.version_info[:2]]).encode())
+    for f in _sources(script, package):
+        h.update(str(f.relative_to(ROOT)).encode())
+        h.update(f.read_bytes())   # follows the links of the shared files
+    return h.hexdigest()
+
+
+def build_one(name: str, out: Path, newargs: dict, force: bool = False) -> Path:
+    """Build (or reuse) one FMU; returns its path."""
+    from fmpy.validation import validate_fmu
+    from pythonfmu.builder import FmuBuilder
+
+    script, package = FMUS[name]
+    out.mkdir(parents=True, exist_ok=True)
+    fmu = out / f"{name}.fmu"
+    stamp = out / f".{name}.sha256"
+    digest = _digest(name, script, package, newargs)
+    if not force and fmu.exists() and stamp.exists() and stamp.read_text() == digest:
+        return fmu
+    with tempfile.TemporaryDirectory() as tmp:
+        staged = Path(tmp) / package.name   # a clean copy: links resolved, no caches
+        shutil.copytree(package, staged, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        sys.path.insert(0, tmp)             # the builder imports the script
+        try:
+            built = FmuBuilder.build_FMU(script, dest=out, project_files=[staged], newargs=newargs or None,
+                                         canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        finally:
+            sys.path.remove(tmp)
+    problems = validate_fmu(str(built))
+    if problems:
+        raise BuildError(f"{name}: fmpy validation found {len(problems)} problem(s):\n  " + "\n  ".join(problems))
+    stamp.write_text(digest)
+    return Path(built)
+
+
+def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False) -> dict:
+    """Build both FMUs into ``out``; returns {model identifier: path}."""
+    if isinstance(axles, bool) or not isinstance(axles, int) or axles < 1:
+        raise BuildError(f"axles = {axles!r}: must be a whole number >= 1")
+    out = Path(out)
+    return {"VbiBridge": build_one("VbiBridge", out, {"axles": axles}, force),
+            "VbiVehicle": build_one("VbiVehicle", out, {}, force)}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default build/fmus)")
+    parser.add_argument("--axles", type=int, default=1, help="axles (vehicles) the bridge FMU takes (default 1)")
+    parser.add_argument("--force", action="store_true", help="rebuild even if unchanged")
+    args = parser.parse_args(argv)
+    try:
+        paths = build(args.out, args.axles, args.force)
+    except BuildError as exc:
+        print(f"build_fmus: error: {exc}", file=sys.stderr)
+        return 1
+    for name, path in paths.items():
+        print(f"{name}: {path}  (validated)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,132 @@
+"""What both FMU slaves share: full-state rollback, the step and error contract.
+
+pythonfmu 0.7.0 (pinned) facts this relies on, measured here (see fmus/*/README.md):
+
+* its default ``_get_fmu_state`` saves only registered variables, so internal numpy state
+  would silently not roll back: we save every attribute, copying arrays on get and on set;
+* ``_fmu_state_to_bytes``/``_fmu_state_from_bytes`` are called on the class (static);
+* any Python exception in a callback becomes fmi2Fatal and leaves the instance half-freed
+  (a later call is a use-after-free), and fmi2Error cannot be returned from Python at all.
+  So no exception ever leaves a callback: a bad parameter is logged at error level naming
+  it when initialisation ends, the ``error`` output carries the message, and every doStep
+  then returns False (fmi2Discard); the host process keeps running.
+
+``vbi_vehicle/fmu_support.py`` links to this file so each FMU bundles its own copy.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import pickle
+import traceback
+
+import numpy as np
+
+__all__ = ["SlaveSupport", "parse_floats", "TIME_RTOL"]
+
+# attributes of pythonfmu's Fmi2Slave that must not be replaced on restore (the C side
+# holds the log list; ``vars`` holds getters closed over ``self``)
+INFRA_ATTRS = frozenset({"vars", "log_queue", "instance_name", "resources", "visible", "guid", "author",
+                         "license", "version", "copyright", "modelName", "description",
+                         "default_experiment"})
+_IMMUTABLE = (int, float, complex, str, bytes, bool, type(None), frozenset, tuple)
+TIME_RTOL = 1e-9  # a step must start where the last one ended, to this fraction of the step
+
+
+def _copy(value):
+    if isinstance(value, _IMMUTABLE):
+        return value
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    return copy.deepcopy(value)
+
+
+def parse_floats(field: str, text) -> tuple:
+    """'25, 30 25' -> (25.0, 30.0, 25.0); raises ValueError naming ``field``."""
+    parts = str(text).replace(",", " ").split()
+    if not parts:
+        raise ValueError(f"parameter '{field}' is empty")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise ValueError(f"parameter '{field}' = {text!r}: not a list of numbers") from None
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"parameter '{field}' = {text!r}: every entry must be finite")
+    return values
+
+
+class SlaveSupport:
+    """Mixin for a pythonfmu Fmi2Slave: subclasses implement ``setup()`` (derive everything
+    from the parameters, raise on a bad one) and ``advance(t, h)`` (one communication step).
+
+    ``self.error`` (register it as a String output) is '' or the message that stopped it.
+    """
+
+    # objects built in setup() that never change afterwards: shared, not copied, by rollback
+    SHARED_STATE = frozenset()
+
+    # -- rollback ------------------------------------------------------------------------
+    def _get_fmu_state(self):
+        return {k: (v if k in self.SHARED_STATE else _copy(v))
+                for k, v in self.__dict__.items() if k not in INFRA_ATTRS}
+
+    def _set_fmu_state(self, state):
+        for k in [k for k in self.__dict__ if k not in INFRA_ATTRS and k not in state]:
+            delattr(self, k)
+        for k, v in state.items():
+            setattr(self, k, v if k in self.SHARED_STATE else _copy(v))
+
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes):
+        return pickle.loads(data)
+
+    # -- lifecycle -----------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._t = float(start_time or 0.0)
+
+    def exit_initialization_mode(self):
+        try:
+            self.setup()
+            self._initialized = True
+        except Exception as exc:  # never let it reach the C wrapper (fmi2Fatal)
+            self._fail(f"initialisation rejected: {exc}")
+
+    def terminate(self):
+        self._initialized = False
+
+    def do_step(self, current_time, step_size):
+        if self.error:
+            self._fail(f"refusing to step: {self.error}", keep=True)
+            return False
+        if not getattr(self, "_initialized", False):
+            self.log("doStep before initialisation ended (or after terminate)", self._error_status())
+            return False
+        t, h = float(current_time), float(step_size)
+        if not (h > 0.0 and math.isfinite(h)):
+            self.log(f"doStep rejected: step size {step_size!r} must be > 0 and finite", self._error_status())
+            return False
+        if not math.isclose(t, self._t, rel_tol=0.0, abs_tol=TIME_RTOL * max(h, abs(self._t) * 1e-7)):
+            self.log(f"doStep rejected: communication point {t!r} is not the current time {self._t!r}",
+                     self._error_status())
+            return False
+        try:
+            self.advance(self._t, h)
+        except Exception as exc:
+            self._fail(f"doStep at t = {t!r} failed: {type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}")
+            return False
+        self._t = t + h
+        return True
+
+    def _fail(self, message, keep=False):
+        if not keep:
+            self.error = message.splitlines()[0]
+        self.log(message, self._error_status())
+
+    @staticmethod
+    def _error_status():
+        from pythonfmu import Fmi2Status
+        return Fmi2Status.error

@@ -1,0 +1,1 @@
+../../bridge/vbi_bridge/fmu_support.py
