@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Build the bridge and vehicle FMUs (FMI 2.0 co-simulation, pythonfmu) and validate them.
 
-    python build_fmus.py [--out DIR] [--axles N] [--force]
+    python build_fmus.py [--out DIR] [--axles N] [--monitors K] [--only NAME] [--force]
 
 Each FMU bundles its kernel package under its own name (vbi_bridge, vbi_vehicle), declares
 canGetAndSetFMUstate and canSerializeFMUstate, and must pass fmpy's validation with no
@@ -74,23 +74,37 @@ def build_one(name: str, out: Path, newargs: dict, force: bool = False) -> Path:
     return Path(built)
 
 
-def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False) -> dict:
-    """Build both FMUs into ``out``; returns {model identifier: path}."""
-    if isinstance(axles, bool) or not isinstance(axles, int) or axles < 1:
-        raise BuildError(f"axles = {axles!r}: must be a whole number >= 1")
+def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, monitors: int = 8, names=None) -> dict:
+    """Build the FMUs into ``out``; returns {model identifier: path}.
+
+    ``axles`` and ``monitors`` fix the bridge's number of per-axle variable groups and of
+    monitor output slots (they become the ``__init__`` defaults of the shipped slave).
+    ``names`` limits the build to some model identifiers (default: all of ``FMUS``).
+    An FMU file is always named ``<model identifier>.fmu``: build different axle counts
+    into different folders.
+    """
+    for field, value, low in (("axles", axles, 1), ("monitors", monitors, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise BuildError(f"{field} = {value!r}: must be a whole number >= {low}")
+    names = tuple(FMUS) if names is None else tuple(names)
+    unknown = [n for n in names if n not in FMUS]
+    if unknown:
+        raise BuildError(f"unknown FMU(s) {unknown}: choose from {list(FMUS)}")
+    newargs = {"VbiBridge": {"axles": axles, "monitors": monitors}, "VbiVehicle": {}}
     out = Path(out)
-    return {"VbiBridge": build_one("VbiBridge", out, {"axles": axles}, force),
-            "VbiVehicle": build_one("VbiVehicle", out, {}, force)}
+    return {name: build_one(name, out, newargs[name], force) for name in names}
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default build/fmus)")
     parser.add_argument("--axles", type=int, default=1, help="axles (vehicles) the bridge FMU takes (default 1)")
+    parser.add_argument("--monitors", type=int, default=8, help="monitor output slots of the bridge FMU (default 8)")
+    parser.add_argument("--only", choices=sorted(FMUS), action="append", help="build only this FMU (repeatable)")
     parser.add_argument("--force", action="store_true", help="rebuild even if unchanged")
     args = parser.parse_args(argv)
     try:
-        paths = build(args.out, args.axles, args.force)
+        paths = build(args.out, args.axles, args.force, monitors=args.monitors, names=args.only)
     except BuildError as exc:
         print(f"build_fmus: error: {exc}", file=sys.stderr)
         return 1

@@ -89,6 +89,8 @@ class SlaveSupport:
         self._t = float(start_time or 0.0)
 
     def exit_initialization_mode(self):
+        if not hasattr(self, "_t"):  # a host that skipped setupExperiment starts at 0
+            self._t = 0.0
         try:
             self.setup()
             self._initialized = True
@@ -99,15 +101,24 @@ class SlaveSupport:
         self._initialized = False
 
     def do_step(self, current_time, step_size):
+        try:
+            return self._checked_step(current_time, step_size)
+        except Exception as exc:  # last resort: an exception here would be fmi2Fatal
+            self._fail(f"doStep at t = {current_time!r} failed: {type(exc).__name__}: {exc}")
+            return False
+
+    def _checked_step(self, current_time, step_size):
         if self.error:
             self._fail(f"refusing to step: {self.error}", keep=True)
             return False
         if not getattr(self, "_initialized", False):
-            self.log("doStep before initialisation ended (or after terminate)", self._error_status())
+            self.log(f"doStep rejected at t = {current_time!r}: before initialisation ended (or after terminate)",
+                     self._error_status())
             return False
         t, h = float(current_time), float(step_size)
         if not (h > 0.0 and math.isfinite(h)):
-            self.log(f"doStep rejected: step size {step_size!r} must be > 0 and finite", self._error_status())
+            self.log(f"doStep rejected: step size {step_size!r} must be > 0 and finite "
+                     f"(communication point {current_time!r}, current time {self._t!r})", self._error_status())
             return False
         if not math.isclose(t, self._t, rel_tol=0.0, abs_tol=TIME_RTOL * max(h, abs(self._t) * 1e-7)):
             self.log(f"doStep rejected: communication point {t!r} is not the current time {self._t!r}",
@@ -120,6 +131,28 @@ class SlaveSupport:
             return False
         self._t = t + h
         return True
+
+    # -- parameters ----------------------------------------------------------------------
+    def register_parameter(self, var):
+        """Register ``var`` (a parameter whose attribute is already set) so that setting
+        it once initialisation has ended is refused with a warning and leaves the value (and
+        the running simulation) unchanged: everything is derived from the parameters when
+        initialisation ends, so a later change could never take effect anyway.
+        pythonfmu itself enforces no FMI state machine and would just store the value.
+        """
+        name = var.name
+
+        def setter(value):
+            if getattr(self, "_initialized", False):
+                from pythonfmu import Fmi2Status
+                self.log(f"parameter '{name}' is fixed: setting it to {value!r} after initialisation "
+                         f"is ignored (it stays {getattr(self, name)!r})", Fmi2Status.warning)
+            else:
+                setattr(self, name, value)
+
+        var.setter = setter
+        self.register_variable(var)
+        return var
 
     def _fail(self, message, keep=False):
         if not keep:
