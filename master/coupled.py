@@ -94,6 +94,35 @@ class CoupledSystem:
         self.t_enter = np.array([speed.time_at(0.0, o) for o in fleet.offset])
         self.t_leave = np.array([speed.time_at(length, o) for o in fleet.offset])
 
+    # -- what the solver loop and the recorder read (the co-simulation system has the same) --
+    @property
+    def beam(self):
+        return self.bridge.modes.beam
+
+    @property
+    def monitors(self):
+        return self.bridge.monitors
+
+    def monitor(self, state: State):
+        """Deflection (m) and sagging moment (N m) at the monitor points."""
+        return self.bridge.monitor(state.q)
+
+    def velocity_field(self, state: State, x) -> np.ndarray:
+        """Deck velocity dw/dt (m/s) at positions x (m)."""
+        return self.bridge.velocity_field(state.qd, x)
+
+    def kinetic_energy(self, state: State) -> float:
+        """Bridge plus the wheels on or over it (J); the bodies' velocities never jump."""
+        on = (state.mode != AHEAD) & (state.mode != GONE)
+        return 0.5 * np.sum(self.bridge.modes.mass * state.qd**2) + 0.5 * np.sum(self.fleet.M1[on] * state.y1d[on]**2)
+
+    def plastic(self, state: State, s: int):
+        """The state just after a perfectly plastic impact of wheel s, and its impulse (N s)."""
+        J, wheels, dqd = self.plastic_impulses(state, s)
+        y1d = state.y1d.copy()
+        y1d[wheels] += J / self.fleet.M1[wheels]
+        return replace(state, qd=state.qd + dqd, y1d=y1d), float(J[0])
+
     # -- kinematics -------------------------------------------------------------------
     def positions(self, t) -> np.ndarray:
         return self.speed.position(t, self.fleet.offset)

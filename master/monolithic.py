@@ -53,7 +53,7 @@ class _Runner:
         self.state = replace(system.initial_state(), t=self.t0)
         self.recorder = Recorder(system)
         self.n_steps = 0
-        length = system.bridge.modes.beam.length
+        length = system.beam.length
         self.x_grid = np.linspace(0.0, length, VELOCITY_POINTS)
 
     def run(self, progress):
@@ -145,32 +145,29 @@ class _Runner:
         t2, x2 = before.t, float(sysm.positions(before.t)[s])
         self.recorder.separation_ended(s, t2, x2)
         approach = float(before.ud[s] - before.y1d[s])
-        record = dict(vehicle=int(s), t=t2, x=x2, xi=x2 / sysm.bridge.modes.beam.length,
+        record = dict(vehicle=int(s), t=t2, x=x2, xi=x2 / sysm.beam.length,
                       approach_velocity=approach, kind=self.scenario.treatment(s),
                       criteria_met=bool(recontact_criteria(before.y1[s], before.u[s], self.scenario.impact)))
         if self.scenario.treatment(s) == "no-impact":
             self.accept(self.attach(before, s))
             return
-        J, wheels, dqd = sysm.plastic_impulses(before, s)
+        kicked, J = sysm.plastic(before, s)
         if self.scenario.treatment(s) == "plastic":
-            y1d = before.y1d.copy()
-            y1d[wheels] += J / sysm.fleet.M1[wheels]
-            kicked = replace(before, qd=before.qd + dqd, y1d=y1d)
             after = self.attach(kicked, s)
-            record.update(impulse=float(J[0]), dt=0.0, p_im=None, p_c_after=float(after.F[s]),
-                          energy_loss=_kinetic_energy(sysm, before) - _kinetic_energy(sysm, kicked))
+            record.update(impulse=J, dt=0.0, p_im=None, p_c_after=float(after.F[s]),
+                          energy_loss=sysm.kinetic_energy(before) - sysm.kinetic_energy(kicked))
         else:
-            solution, states = self.match(before, s, float(J[0]), approach)
+            solution, states = self.match(before, s, J, approach)
             for st in states:
                 self.accept(st)
             after = self.attach(self.state, s)
             p = solution.pulse
             record.update(impulse=p.impulse, dt=p.dt, p_im=p.p_im, p_c0=p.p_c0, p_c_after=float(after.F[s]),
-                          plastic_impulse=float(J[0]), success=solution.success,
+                          plastic_impulse=J, success=solution.success,
                           message=solution.message, violation=solution.violation,
                           constraints=solution.constraints, evaluations=solution.nfev)
-        record["velocity"] = dict(x=self.x_grid, before=sysm.bridge.velocity_field(before.qd, self.x_grid),
-                                  after=sysm.bridge.velocity_field(after.qd, self.x_grid))
+        record["velocity"] = dict(x=self.x_grid, before=sysm.velocity_field(before, self.x_grid),
+                                  after=sysm.velocity_field(after, self.x_grid))
         self.recorder.impacts.append(record)
         self.accept(after)
 
@@ -197,9 +194,3 @@ class _Runner:
         if solution.pulse not in trials:
             run(solution.pulse)
         return solution, trials[solution.pulse]
-
-
-def _kinetic_energy(sysm, state):
-    """Bridge plus wheels on or over it (J); the bodies' velocities do not jump at impact."""
-    on = (state.mode != 0) & (state.mode != 4)
-    return 0.5 * np.sum(sysm.bridge.modes.mass * state.qd**2) + 0.5 * np.sum(sysm.fleet.M1[on] * state.y1d[on]**2)

@@ -148,7 +148,7 @@ class Recorder:
         self._open = {}
 
     def add(self, state):
-        w, M = self.system.bridge.monitor(state.q)
+        w, M = self.system.monitor(state)
         self.rows.append((state.t, w, M, state.F.copy(), state.y1.copy(), state.y2.copy(),
                           self.system.positions(state.t), state.mode.copy()))
 
@@ -163,7 +163,7 @@ class Recorder:
     def separation_ended(self, s, t, x):
         rec = self._open.pop(s, None)
         if rec is not None:
-            length = self.system.bridge.modes.beam.length
+            length = self.system.beam.length
             rec.update(t_end=t, x_end=x, xi_start=rec["x_start"] / length, xi_end=x / length)
             self.separations.append(rec)
 
@@ -183,15 +183,15 @@ class Recorder:
         w, M, F, y1, y2, x, mode = (arr.T for arr in (w, M, F, y1, y2, x, mode))
         self._tyre_separations(t, F, x, mode)
         for s in list(self._open):   # still in the air when leaving: ends at the exit
-            self.separation_ended(s, float(sysm.t_leave[s]), sysm.bridge.modes.beam.length)
+            self.separation_ended(s, float(sysm.t_leave[s]), sysm.beam.length)
         crossing_time = float(sysm.t_leave.max())
-        Dd_p, Dm_p, sw, sM = magnification(sysm.bridge.modes.beam, sysm.bridge.monitors, sysm.weight,
+        Dd_p, Dm_p, sw, sM = magnification(sysm.beam, sysm.monitors, sysm.weight,
                                            sysm.fleet.offset, sysm.speed, t, w, M, crossing_time)
         on = (mode != 0) & (mode != 4) & (t[None, :] <= crossing_time)
         ratio = np.where(on, F / sysm.weight[:, None], np.inf)
         return Result(t=t, w=w, M=M, pc=F, y1=y1, y2=y2, x=x, mode=mode,
-                      monitors=np.asarray(sysm.bridge.monitors), crossing_time=crossing_time,
-                      length=sysm.bridge.modes.beam.length, Dd=float(Dd_p.max()), Dm=float(Dm_p.max()),
+                      monitors=np.asarray(sysm.monitors), crossing_time=crossing_time,
+                      length=sysm.beam.length, Dd=float(Dd_p.max()), Dm=float(Dm_p.max()),
                       Dd_points=Dd_p, Dm_points=Dm_p, static_w=sw, static_M=sM,
                       min_contact_force_ratio=float(ratio.min()),
                       separations=sorted(self.separations, key=lambda r: (r["t_start"], r["vehicle"])),

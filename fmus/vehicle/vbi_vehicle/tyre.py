@@ -1,0 +1,178 @@
+"""Compliant unilateral contact: the wheel (unsprung M1) rests on the deck through a tyre.
+
+Equilibrium co-ordinates as in ``vehicle.py`` (NOTES.md section 1).  With ``u`` the deck
+surface under the wheel, the tyre's compression relative to the static state is
+``e = u - y1`` (m) and its total deflection ``delta = delta_s + e``, where ``delta_s`` is the
+static deflection under the axle load W = (M1+M2) g.  The tyre force F (N, upward on the
+wheel) is unilateral, F >= 0:
+
+* ``linear``: F = max(0, k delta + c e') = max(0, W + k e + c e'),        k in N/m
+* ``hertz``:  F = max(0, k max(delta, 0)^n + c e') = max(0, W (delta/delta_s)^n + c e')
+  when delta > 0, and F = 0 (no tension, no damping) when delta <= 0; k in N/m^n.
+
+Both forms are written relative to W, so that F = W exactly at e = e' = 0.
+
+With the tyre, wheel and body obey (eqs. 51/59 with the tyre force in place of P)
+
+    M1 y1'' - c (y2'-y1') - k (y2-y1) = -W + F(u - y1, u' - y1'),
+    M2 y2'' + c (y2'-y1') + k (y2-y1) = 0.
+
+``step_compliant`` enforces them at the collocation time of the Stepper with the tyre force
+taken there implicitly.  Since the force acts on y1 only and the stepper is linear in the
+load, the collocation equation reduces exactly to one monotone scalar equation per wheel in
+the tyre force (its Schur complement), solved by a bracketed Newton iteration; the step is
+then the stepper's own linear step with that force, so a wheel whose tyre force is 0 moves
+bit for bit as ``vehicle.step_free`` with P = 0.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ParameterError, check_nonnegative, check_positive
+from .vehicle import GRAVITY, free_matrices
+
+__all__ = ["TYRE_LAWS", "Tyre", "tyre_force", "step_compliant"]
+
+TYRE_LAWS = ("linear", "hertz")
+NEWTON_RTOL = 1e-13      # on the tyre force, relative to the axle load
+NEWTON_MAX_ITER = 100    # bisection fallback needs ~45 to reach NEWTON_RTOL
+
+
+@dataclass(frozen=True)
+class Tyre:
+    """A tyre (one law for every wheel it is used with).
+
+    Attributes
+    ----------
+    law : str        ``"linear"`` or ``"hertz"``
+    stiffness : float  k_t, > 0: N/m (linear) or N/m^n (hertz)
+    damping : float    c_t (N s/m), >= 0
+    exponent : float   n of the Hertz law (-), >= 1 (default 1.5); unused by ``linear``
+    """
+
+    law: str
+    stiffness: float
+    damping: float = 0.0
+    exponent: float = 1.5
+
+    def __post_init__(self):
+        if self.law not in TYRE_LAWS:
+            raise ParameterError("tyre_law", self.law, f"must be one of {', '.join(TYRE_LAWS)}")
+        object.__setattr__(self, "stiffness", check_positive("tyre_k", self.stiffness))
+        object.__setattr__(self, "damping", check_nonnegative("tyre_c", self.damping))
+        exponent = check_positive("tyre_exponent", self.exponent)
+        if exponent < 1.0:
+            raise ParameterError("tyre_exponent", self.exponent, "must be >= 1")
+        object.__setattr__(self, "exponent", exponent)
+
+    def static_deflection(self, weight):
+        """delta_s (m) under the load ``weight`` (N): W/k (linear) or (W/k)^(1/n) (hertz)."""
+        ratio = np.asarray(weight, dtype=float) / self.stiffness
+        out = ratio if self.law == "linear" else ratio ** (1.0 / self.exponent)
+        return out[()] if np.ndim(out) == 0 else out
+
+
+def tyre_force(tyre: Tyre, weight, e, e_dot):
+    """Tyre force F (N, >= 0) and its slopes dF/de (N/m), dF/de' (N s/m).
+
+    ``weight`` is the static axle load W (N), ``e = u - y1`` the compression relative to the
+    static state (m), ``e_dot`` its rate (m/s); arrays broadcast (one entry per wheel).
+    Where F is clipped to 0 both slopes are 0.
+    """
+    W, e, ed = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (weight, e, e_dot)))
+    k, c = tyre.stiffness, tyre.damping
+    if tyre.law == "linear":
+        raw = W + k * e + c * ed
+        on = raw > 0.0
+        F = np.where(on, raw, 0.0)
+        dF_de = np.where(on, k, 0.0)
+    else:
+        n = tyre.exponent
+        ds = tyre.static_deflection(W)
+        ratio = 1.0 + e / ds                      # delta / delta_s
+        touching = ratio > 0.0
+        r = np.where(touching, ratio, 0.0)
+        raw = W * r**n + c * ed
+        on = touching & (raw > 0.0)
+        F = np.where(on, raw, 0.0)
+        dF_de = np.where(on, n * W * r ** (n - 1.0) / ds, 0.0)
+    dF_dedot = np.where(on, c, 0.0)
+    if F.ndim == 0:
+        return F[()], dF_de[()], dF_dedot[()]
+    return F, dF_de, dF_dedot
+
+
+def step_compliant(stepper, h, fleet, tyre, Y, Yd, Ydd, u_tau, ud_tau, g=GRAVITY):
+    """Wheels on tyres and bodies over one step; returns (Y, Yd, Ydd, F_tau).
+
+    Parameters
+    ----------
+    stepper : Stepper;  h : step (s), > 0, or 0 for the consistent accelerations only
+    fleet : Fleet of N vehicles;  tyre : Tyre
+    Y, Yd, Ydd : (N, 2) arrays of (y1, y2) (m), their rates (m/s) and accelerations (m/s^2)
+        at the start of the step
+    u_tau, ud_tau : (N,) deck surface under each wheel (m) and its total rate (m/s) at the
+        collocation time t + theta h (at t when h = 0)
+    g : gravity (m/s^2)
+
+    Returns the state at t + h and F_tau (N,), the tyre force at the collocation time that
+    the step used (>= 0; exactly 0 where the tyre is unloaded).
+    """
+    M, C, K = free_matrices(fleet)
+    W = fleet.weight(g)
+    Y, Yd, Ydd = (np.asarray(a, dtype=float) for a in (Y, Yd, Ydd))
+    u_tau, ud_tau = np.asarray(u_tau, dtype=float), np.asarray(ud_tau, dtype=float)
+    beta, gamma, tau = stepper.beta, stepper.gamma, stepper.theta * h
+    # the stepper's predictors and effective matrix (see Stepper.step)
+    x_pred = Y + tau * Yd + (0.5 - beta) * tau * tau * Ydd
+    v_pred = Yd + (1.0 - gamma) * tau * Ydd
+    gain_c, gain_k = gamma * tau, beta * tau * tau
+    S = M + gain_c * C + gain_k * K
+    # unknown G = F - W, the tyre force beyond the static load: the wheel's load is then G
+    rhs = -(np.einsum("nij,nj->ni", C, v_pred) + np.einsum("nij,nj->ni", K, x_pred))
+    unit = np.zeros_like(rhs)
+    unit[:, 0] = 1.0
+    sol = np.linalg.solve(S, np.stack([rhs, unit], -1))          # (N, 2, 2)
+    a0, s = sol[:, 0, 0], sol[:, 0, 1]                           # y1''(tau) = a0 + s G
+    e0 = u_tau - (x_pred[:, 0] + gain_k * a0)                    # e(tau) = e0 - de G
+    ed0 = ud_tau - (v_pred[:, 0] + gain_c * a0)                  # e'(tau) = ed0 - ded G
+    G = _solve_excess_force(tyre, W, e0, gain_k * s, ed0, gain_c * s)
+    f_tau = np.zeros_like(Y)
+    f_tau[:, 0] = G
+    Y1, Yd1, Ydd1 = stepper.step(h, M, C, K, Y, Yd, Ydd, f_tau)
+    return Y1, Yd1, Ydd1, W + G
+
+
+def _solve_excess_force(tyre, W, e0, de, ed0, ded):
+    """Root G of  r(G) = G + W - F(e0 - de G, ed0 - ded G)  for each wheel.
+
+    de, ded >= 0, so F is non-increasing in G and r increasing with r' >= 1: the root is
+    unique and lies in [-W, F(e0 + de W, ed0 + ded W) - W].  Newton from the static guess
+    G = 0, falling back to bisection whenever a Newton step leaves the bracket; for the
+    linear law the first Newton step is already exact.  G = -W (F = 0) exactly when the
+    tyre is unloaded.
+    """
+    lo = -W.copy()
+    F_lo = tyre_force(tyre, W, e0 - de * lo, ed0 - ded * lo)[0]
+    unloaded = F_lo <= 0.0                     # even with F = 0 the wheel leaves the deck
+    hi = np.where(unloaded, lo, F_lo - W)
+    G = np.where(unloaded, lo, np.clip(np.zeros_like(W), lo, hi))
+    tol = NEWTON_RTOL * W
+    active = ~unloaded
+    for _ in range(NEWTON_MAX_ITER):
+        if not active.any():
+            break
+        F, dF_de, dF_ded = tyre_force(tyre, W, e0 - de * G, ed0 - ded * G)
+        r = G + W - F
+        lo = np.where(active & (r < 0.0), G, lo)
+        hi = np.where(active & (r > 0.0), G, hi)
+        newton = G - r / (1.0 + dF_de * de + dF_ded * ded)
+        inside = (newton > lo) & (newton < hi)
+        nxt = np.where(inside, newton, 0.5 * (lo + hi))
+        nxt = np.where(r == 0.0, G, nxt)
+        converged = (np.abs(nxt - G) <= tol) | (hi - lo <= tol) | (r == 0.0)
+        G = np.where(active, nxt, G)
+        active = active & ~converged
+    return np.where(unloaded, -W, G)
