@@ -32,7 +32,8 @@ class BuildError(RuntimeError):
 
 
 def _sources(script: Path, package: Path):
-    files = [script] + sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
+    files = [Path(__file__).resolve(), script]   # this builder too: it decides what is shipped
+    files += sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
     return files
 
 
@@ -58,15 +59,24 @@ def build_one(name: str, out: Path, newargs: dict, force: bool = False) -> Path:
     digest = _digest(name, script, package, newargs)
     if not force and fmu.exists() and stamp.exists() and stamp.read_text() == digest:
         return fmu
+    # The wrapper imports the slave by module name and, once a module of that name is loaded
+    # in a process, every later FMU with the same name runs that first file (measured:
+    # a 3-axle bridge FMU loaded after a 1-axle one ran the 1-axle script).  So the shipped
+    # script gets a name unique to its content and options.
+    module = f"{script.stem}_{digest[:12]}"
     with tempfile.TemporaryDirectory() as tmp:
         staged = Path(tmp) / package.name   # a clean copy: links resolved, no caches
         shutil.copytree(package, staged, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        staged_script = Path(tmp) / f"{module}.py"
+        shutil.copy2(script, staged_script)
         sys.path.insert(0, tmp)             # the builder imports the script
         try:
-            built = FmuBuilder.build_FMU(script, dest=out, project_files=[staged], newargs=newargs or None,
+            built = FmuBuilder.build_FMU(staged_script, dest=out, project_files=[staged], newargs=newargs or None,
                                          canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         finally:
-            sys.path.remove(tmp)
+            while tmp in sys.path:          # the builder adds the script's folder once more
+                sys.path.remove(tmp)
+            sys.modules.pop(module, None)   # else an FMU instantiated later re-runs the deleted copy
     problems = validate_fmu(str(built))
     if problems:
         raise BuildError(f"{name}: fmpy validation found {len(problems)} problem(s):\n  " + "\n  ".join(problems))
@@ -74,23 +84,25 @@ def build_one(name: str, out: Path, newargs: dict, force: bool = False) -> Path:
     return Path(built)
 
 
-def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, monitors: int = 8, names=None) -> dict:
+def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, monitors: int = 8, modal: int = 50,
+          names=None) -> dict:
     """Build the FMUs into ``out``; returns {model identifier: path}.
 
-    ``axles`` and ``monitors`` fix the bridge's number of per-axle variable groups and of
-    monitor output slots (they become the ``__init__`` defaults of the shipped slave).
+    ``axles``, ``monitors`` and ``modal`` fix the bridge's number of per-axle variable
+    groups, of monitor output slots and of modal output slots (q_j, qd_j); they become the
+    ``__init__`` defaults of the shipped slave.
     ``names`` limits the build to some model identifiers (default: all of ``FMUS``).
     An FMU file is always named ``<model identifier>.fmu``: build different axle counts
     into different folders.
     """
-    for field, value, low in (("axles", axles, 1), ("monitors", monitors, 0)):
+    for field, value, low in (("axles", axles, 1), ("monitors", monitors, 0), ("modal", modal, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise BuildError(f"{field} = {value!r}: must be a whole number >= {low}")
     names = tuple(FMUS) if names is None else tuple(names)
     unknown = [n for n in names if n not in FMUS]
     if unknown:
         raise BuildError(f"unknown FMU(s) {unknown}: choose from {list(FMUS)}")
-    newargs = {"VbiBridge": {"axles": axles, "monitors": monitors}, "VbiVehicle": {}}
+    newargs = {"VbiBridge": {"axles": axles, "monitors": monitors, "modal": modal}, "VbiVehicle": {}}
     out = Path(out)
     return {name: build_one(name, out, newargs[name], force) for name in names}
 
@@ -100,11 +112,12 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default build/fmus)")
     parser.add_argument("--axles", type=int, default=1, help="axles (vehicles) the bridge FMU takes (default 1)")
     parser.add_argument("--monitors", type=int, default=8, help="monitor output slots of the bridge FMU (default 8)")
+    parser.add_argument("--modal", type=int, default=50, help="modal output slots q_j, qd_j of the bridge FMU (default 50)")
     parser.add_argument("--only", choices=sorted(FMUS), action="append", help="build only this FMU (repeatable)")
     parser.add_argument("--force", action="store_true", help="rebuild even if unchanged")
     args = parser.parse_args(argv)
     try:
-        paths = build(args.out, args.axles, args.force, monitors=args.monitors, names=args.only)
+        paths = build(args.out, args.axles, args.force, monitors=args.monitors, modal=args.modal, names=args.only)
     except BuildError as exc:
         print(f"build_fmus: error: {exc}", file=sys.stderr)
         return 1

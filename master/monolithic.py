@@ -30,14 +30,17 @@ class SolverError(RuntimeError):
         self.t, self.partial = t, partial
 
 
-def solve(scenario, *, progress=None) -> Result:
-    """Simulate ``scenario`` (a Scenario) and return its Result."""
+def solve(scenario, *, progress=None, system=None) -> Result:
+    """Simulate ``scenario`` (a Scenario) and return its Result.
+
+    ``system`` defaults to the scenario's CoupledSystem (the monolithic solver); the
+    co-simulation passes its CosimSystem, which steps the FMUs instead."""
     start = time.perf_counter()
-    system = scenario.system()
+    system = scenario.system() if system is None else system
     runner = _Runner(system, scenario)
     try:
         runner.run(progress)
-    except (FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:
+    except (FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:  # CouplingError too
         partial = runner.recorder.result(scenario, runner.n_steps, time.perf_counter() - start)
         raise SolverError(str(exc), runner.state.t, partial) from exc
     return runner.recorder.result(scenario, runner.n_steps, time.perf_counter() - start)

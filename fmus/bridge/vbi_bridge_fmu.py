@@ -51,13 +51,15 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
     # built in setup(), never mutated afterwards: rollback shares them instead of copying
     SHARED_STATE = frozenset({"_bridge"})
 
-    def __init__(self, axles=1, monitors=8, **kwargs):
+    def __init__(self, axles=1, monitors=8, modal=50, **kwargs):
         super().__init__(**kwargs)
         if isinstance(axles, bool) or int(axles) != axles or axles < 1:
             raise ValueError(f"axles = {axles!r}: must be a whole number >= 1 (set at build time)")
         if isinstance(monitors, bool) or int(monitors) != monitors or monitors < 0:
             raise ValueError(f"monitors = {monitors!r}: must be a whole number >= 0 (set at build time)")
-        self.n_axles, self.n_slots = int(axles), int(monitors)
+        if isinstance(modal, bool) or int(modal) != modal or modal < 0:
+            raise ValueError(f"modal = {modal!r}: must be a whole number >= 0 (set at build time)")
+        self.n_axles, self.n_slots, self.n_modal = int(axles), int(monitors), int(modal)
         self.error = ""
         self._t, self._initialized = 0.0, False
 
@@ -125,6 +127,11 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
                 setattr(self, f"{name}_{k}", 0.0)
                 reg(Real(f"{name}_{k}", causality=OUTPUT, variability=CONT, initial=EXACT,
                          description=f"monitor {k}: {what} ({unit})"))
+        for j in range(1, self.n_modal + 1):
+            for name, unit, what in (("q", "m", "modal co-ordinate"), ("qd", "m/s", "modal velocity")):
+                setattr(self, f"{name}_{j}", 0.0)
+                reg(Real(f"{name}_{j}", causality=OUTPUT, variability=CONT, initial=EXACT,
+                         description=f"mode {j}: {what} ({unit}); 0 beyond n_modes"))
         reg(String("error", causality=OUTPUT, variability=DISC, initial=EXACT,
                    description="'' or the message that stopped the FMU"))
 
@@ -165,7 +172,8 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
 
     # -- helpers -------------------------------------------------------------------------
     def _build(self):
-        """(ModalBridge, output monitor positions, substeps); ParameterError names the FMU parameter."""
+        """(ModalBridge, output monitor positions, substeps); a bad value raises ValueError
+        naming the FMU parameter (kernel field names translated, value as the user set it)."""
         try:
             spans = parse_floats("spans", self.spans)
             n_s = len(spans)
@@ -233,14 +241,16 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         u, ud, udd, mob = (np.zeros(self.n_axles) for _ in range(4))
         if on.any():
             u[on], ud[on], udd[on] = bridge.surface(q, qd, qdd, x[on], v[on], a[on])
-            phi = bridge.modes.shapes(x[on], (0,))[0]
-            mob[on] = (phi * phi / bridge.modes.mass[:, None]).sum(axis=0)
+            mob[on] = bridge.mobility(x[on])
         for i in range(self.n_axles):
             j = i + 1
             setattr(self, f"u_{j}", float(u[i]))
             setattr(self, f"ud_{j}", float(ud[i]))
             setattr(self, f"udd_{j}", float(udd[i]))
             setattr(self, f"mobility_{j}", float(mob[i]))
+        for j in range(min(self.n_modal, bridge.n)):
+            setattr(self, f"q_{j + 1}", float(q[j]))
+            setattr(self, f"qd_{j + 1}", float(qd[j]))
         w, M = bridge.monitor(q)
         for k in range(len(self._slot_x)):
             setattr(self, f"w_{k + 1}", float(w[k]))

@@ -104,6 +104,12 @@ class ModalBridge:
         phi, ei_phi2 = self._monitor_shapes
         return phi.T @ q, ei_phi2.T @ q
 
+    def mobility(self, x):
+        """Point mobility sum_j Phi_j(x)^2 / m_j (1/kg) of the bare deck at positions x: the
+        inverse of its effective mass for a point impulse (NOTES.md section 1)."""
+        phi = self.modes.shapes(np.asarray(x, dtype=float), (0,))[0]
+        return (phi * phi / self.modes.mass[:, None]).sum(axis=0)
+
     def velocity_field(self, qd, x):
         """Deck velocity dw/dt (m/s) at positions x."""
         return self.modes.shapes(np.asarray(x, dtype=float), (0,))[0].T @ qd

@@ -30,7 +30,7 @@ INFRA_ATTRS = frozenset({"vars", "log_queue", "instance_name", "resources", "vis
                          "license", "version", "copyright", "modelName", "description",
                          "default_experiment"})
 _IMMUTABLE = (int, float, complex, str, bytes, bool, type(None), frozenset, tuple)
-TIME_RTOL = 1e-9  # a step must start where the last one ended, to this fraction of the step
+TIME_RTOL = 1e-9  # a step must start where the last one ended, to this fraction of the step (or 4 ulps)
 
 
 def _copy(value):
@@ -120,7 +120,10 @@ class SlaveSupport:
             self.log(f"doStep rejected: step size {step_size!r} must be > 0 and finite "
                      f"(communication point {current_time!r}, current time {self._t!r})", self._error_status())
             return False
-        if not math.isclose(t, self._t, rel_tol=0.0, abs_tol=TIME_RTOL * max(h, abs(self._t) * 1e-7)):
+        # a fraction of the step, but never below a few ulps of the clock: a host computing
+        # t0 + k h and this FMU's t + h may differ by rounding (an ulp is 1.8e-12 s at 1e4 s)
+        tol = max(TIME_RTOL * h, 4.0 * math.ulp(max(abs(self._t), abs(t) if math.isfinite(t) else 0.0)))
+        if not math.isclose(t, self._t, rel_tol=0.0, abs_tol=tol):
             self.log(f"doStep rejected: communication point {t!r} is not the current time {self._t!r}",
                      self._error_status())
             return False
@@ -144,7 +147,7 @@ class SlaveSupport:
 
         def setter(value):
             if getattr(self, "_initialized", False):
-                from pythonfmu import Fmi2Status
+                from pythonfmu.enums import Fmi2Status
                 self.log(f"parameter '{name}' is fixed: setting it to {value!r} after initialisation "
                          f"is ignored (it stays {getattr(self, name)!r})", Fmi2Status.warning)
             else:
@@ -161,5 +164,5 @@ class SlaveSupport:
 
     @staticmethod
     def _error_status():
-        from pythonfmu import Fmi2Status
+        from pythonfmu.enums import Fmi2Status
         return Fmi2Status.error

@@ -17,12 +17,20 @@ With the tyre, wheel and body obey (eqs. 51/59 with the tyre force in place of P
     M1 y1'' - c (y2'-y1') - k (y2-y1) = -W + F(u - y1, u' - y1'),
     M2 y2'' + c (y2'-y1') + k (y2-y1) = 0.
 
-``step_compliant`` enforces them at the collocation time of the Stepper with the tyre force
-taken there implicitly.  Since the force acts on y1 only and the stepper is linear in the
-load, the collocation equation reduces exactly to one monotone scalar equation per wheel in
-the tyre force (its Schur complement), solved by a bracketed Newton iteration; the step is
-then the stepper's own linear step with that force, so a wheel whose tyre force is 0 moves
-bit for bit as ``vehicle.step_free`` with P = 0.
+Two discrete forms, both implicit in the tyre force:
+
+* ``step_compliant_ends`` (what master.coupled and the vehicle FMU use): the tyre force is
+  an interface quantity that varies linearly over the step between its end values, as the
+  bridge sees it (F_tau = F0 + theta (F1 - F0)); the end value is the tyre force of the end
+  state, F1 = F(u1 - y1(t+h), u1' - y1'(t+h)).  Wheel and deck then feel the same force.
+* ``step_compliant``: the tyre force taken at the collocation time, F_tau = F(u_tau -
+  y1(tau), u_tau' - y1'(tau)), like a nonlinear spring inside the equations of motion.
+
+For Newmark (theta = 1) the two coincide; for Wilson they differ at O(h^2).  In both the
+force acts on y1 only and the step is affine in it, so the implicit equation reduces
+exactly to one monotone scalar equation per wheel (its Schur complement), solved by a
+bracketed Newton iteration; the step is then the stepper's own linear step with that
+force, so a wheel whose tyre force is 0 moves bit for bit as ``vehicle.step_free``.
 """
 from __future__ import annotations
 
@@ -31,9 +39,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ParameterError, check_nonnegative, check_positive
-from .vehicle import GRAVITY, free_matrices
+from .vehicle import GRAVITY, free_matrices, step_free
 
-__all__ = ["TYRE_LAWS", "Tyre", "tyre_force", "step_compliant"]
+__all__ = ["TYRE_LAWS", "Tyre", "tyre_force", "step_compliant", "step_compliant_ends"]
 
 TYRE_LAWS = ("linear", "hertz")
 NEWTON_RTOL = 1e-13      # on the tyre force, relative to the axle load
@@ -143,6 +151,46 @@ def step_compliant(stepper, h, fleet, tyre, Y, Yd, Ydd, u_tau, ud_tau, g=GRAVITY
     f_tau[:, 0] = G
     Y1, Yd1, Ydd1 = stepper.step(h, M, C, K, Y, Yd, Ydd, f_tau)
     return Y1, Yd1, Ydd1, W + G
+
+
+def step_compliant_ends(stepper, h, fleet, tyre, Y, Yd, Ydd, F0, u1, ud1, g=GRAVITY):
+    """Wheels on tyres and bodies over one step, the tyre force linear between its end
+    values (master.coupled's compliant step); returns (Y, Yd, Ydd, F1).
+
+    Parameters
+    ----------
+    stepper : Stepper;  h : step (s), > 0, or 0 for the consistent accelerations only
+    fleet : Fleet of N vehicles;  tyre : Tyre
+    Y, Yd, Ydd : (N, 2) arrays of (y1, y2) (m), their rates (m/s) and accelerations (m/s^2)
+        at the start of the step
+    F0 : (N,) tyre force at the start of the step (N), the previous step's F1
+    u1, ud1 : (N,) deck surface under each wheel (m) and its total rate (m/s) at t + h
+    g : gravity (m/s^2)
+
+    The wheel carries P(t) = F0 + (F1 - F0) (t - t0)/h (so F0 + theta (F1 - F0) at the
+    collocation time; F1 itself when h = 0), and F1 is the tyre force of the end state:
+    F1 = F(u1 - y1(t+h), ud1 - y1'(t+h)).  Returns the state at t + h and F1 (N,), >= 0.
+    """
+    M, C, K = free_matrices(fleet)
+    W = fleet.weight(g)
+    Y, Yd, Ydd = (np.asarray(a, dtype=float) for a in (Y, Yd, Ydd))
+    F0 = np.broadcast_to(np.asarray(F0, dtype=float), W.shape)
+    u1, ud1 = np.asarray(u1, dtype=float), np.asarray(ud1, dtype=float)
+
+    def load(F1):
+        return F1 if h == 0 else stepper.at_collocation(F0, F1)
+
+    # the end state for F1 = W (a still vehicle on a still deck stays exactly still) ...
+    Yb, Ydb, _ = step_free(stepper, h, fleet, Y, Yd, Ydd, load(W), g)
+    # ... and its slope in F1: d a1/dF1 = S^-1 e1 (the theta of F_tau cancels Wilson's 1/theta)
+    tau = stepper.theta * h
+    S = M + stepper.gamma * tau * C + stepper.beta * tau * tau * K
+    s = np.linalg.solve(S, np.broadcast_to([1.0, 0.0], (len(W), 2))[..., None])[:, 0, 0]
+    G = _solve_excess_force(tyre, W, u1 - Yb[:, 0], stepper.beta * h * h * s,
+                            ud1 - Ydb[:, 0], stepper.gamma * h * s)
+    F1 = W + G
+    Y1, Yd1, Ydd1 = step_free(stepper, h, fleet, Y, Yd, Ydd, load(F1), g)
+    return Y1, Yd1, Ydd1, F1
 
 
 def _solve_excess_force(tyre, W, e0, de, ed0, ded):

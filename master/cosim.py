@@ -1,0 +1,451 @@
+"""The co-simulation system: the same discrete coupled equations, solved through the FMUs.
+
+``CosimSystem`` offers what the solver loop (``monolithic._Runner``) needs from a system —
+advance, equilibrate, enter_and_leave, monitor, ... — so event location and impact
+matching are the very routines the monolithic solver uses; here ``advance`` restores both
+FMUs from a snapshot (rollback), then iterates the wheel forces over one macro step:
+
+    checkpoint -> step (bridge with F, vehicles with the deck motion) -> residual
+    p_c - F -> accelerate (IQN-ILS or Aitken) -> restore and step again ... -> accept.
+
+The FMUs take inputs as their values at the end of the macro step (forces and deck motion
+vary linearly over it), so the converged iteration satisfies the monolithic solver's
+equations: the two agree to the coupling tolerance.
+"""
+from __future__ import annotations
+
+import ctypes
+import shutil
+import warnings
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from vbi_bridge.errors import ParameterError
+
+from .coupled import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
+from .coupling import make_accelerator
+
+__all__ = ["CosimSystem", "CosimState", "CouplingError", "SCHEMES"]
+
+SCHEMES = ("implicit", "gauss-seidel", "jacobi")
+EPS_STEP = 1e-7          # an 'instant' (equilibrate) is a macro step of this fraction
+FMU_MODE = {AHEAD: 1, CONTACT: 1, GONE: 1, TYRE: 1, FLIGHT: 2, IMPACT: 3}
+
+
+class CouplingError(RuntimeError):
+    """The interface iteration did not converge (time and residual in the message)."""
+
+
+@dataclass(frozen=True)
+class CosimState(State):
+    """A State plus the FMU snapshots it was read from and the monitor outputs."""
+
+    snapshots: tuple = ()
+    w: np.ndarray = None
+    M: np.ndarray = None
+
+
+class _Snapshot:
+    """An FMU state handle, freed when the last reference goes."""
+
+    __slots__ = ("owner", "handle")
+
+    def __init__(self, owner, handle):
+        self.owner, self.handle = owner, handle
+
+    def __del__(self):
+        owner = self.owner
+        if owner is not None and owner.alive:
+            try:
+                owner.fmu.freeFMUstate(self.handle)
+            except Exception:   # noqa: BLE001 - a finaliser must not raise
+                pass
+
+
+class _Instance:
+    """One FMU instance through fmpy's low-level API, variables addressed by name."""
+
+    def __init__(self, path, unzipdir, name, messages):
+        from fmpy import read_model_description
+        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.logging import addLoggerProxy
+
+        md = read_model_description(path)
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.types = {v.name: v.type for v in md.modelVariables}
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+
+        def log(component, instance, status, category, message):
+            messages.append((name, status, message.decode(errors="replace") if message else ""))
+
+        self._logger = fmi2CallbackLoggerTYPE(log)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = self._logger
+        libc = ctypes.CDLL(None)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
+        addLoggerProxy(ctypes.byref(self._callbacks))
+        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        self.alive = True
+        self.current = None
+
+    def set(self, values: dict):
+        by_type = {}
+        for name, value in values.items():
+            by_type.setdefault(self.types[name], ([], []))
+            by_type[self.types[name]][0].append(self.vr[name])
+            by_type[self.types[name]][1].append(value)
+        for kind, (vrs, vals) in by_type.items():
+            if kind == "Real":
+                self.fmu.setReal(vrs, [float(v) for v in vals])
+            elif kind == "Integer":
+                self.fmu.setInteger(vrs, [int(v) for v in vals])
+            elif kind == "Boolean":
+                self.fmu.setBoolean(vrs, [bool(v) for v in vals])
+            else:
+                self.fmu.setString(vrs, [str(v) for v in vals])
+
+    def get(self, names) -> np.ndarray:
+        return np.array(self.fmu.getReal([self.vr[n] for n in names]))
+
+    def error(self) -> str:
+        return self.fmu.getString([self.vr["error"]])[0].decode()
+
+    def snapshot(self) -> _Snapshot:
+        snap = _Snapshot(self, self.fmu.getFMUstate())
+        self.current = snap
+        return snap
+
+    def restore(self, snap: _Snapshot):
+        """Roll back to ``snap`` unless the FMU is still exactly there."""
+        if self.current is not snap:
+            self.fmu.setFMUstate(snap.handle)
+            self.current = snap
+
+    def step(self, t, h):
+        self.current = None   # no snapshot describes the FMU any more
+        self.fmu.doStep(t, h, noSetFMUStatePriorToCurrentPoint=False)
+
+    def close(self):
+        if self.alive:
+            self.alive = False
+            self.current = None
+            try:
+                self.fmu.terminate()
+            finally:
+                self.fmu.freeInstance()
+
+
+@dataclass
+class CouplingStats:
+    scheme: str
+    iterations: list = field(default_factory=list)
+    residuals: list = field(default_factory=list)
+    rollbacks: int = 0
+
+    def summary(self) -> dict:
+        it = np.array(self.iterations or [0])
+        return dict(scheme=self.scheme, iterations_mean=float(it.mean()), iterations_max=int(it.max()),
+                    residual_max=float(max(self.residuals or [0.0])), rollbacks=self.rollbacks,
+                    macro_steps=len(self.iterations))
+
+
+def ensure_fmus(axles: int, out=None, modal: int = 50) -> dict:
+    """Paths of the bridge (``axles`` axles, ``modal`` modal output slots) and vehicle FMUs,
+    built if needed."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    script = root / "build_fmus.py"
+    if not script.exists():
+        raise RuntimeError("co-simulation needs the source checkout (build_fmus.py and fmus/): "
+                           "install the project with 'pip install -e .'")
+    spec = importlib.util.spec_from_file_location("build_fmus", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = Path(out) if out is not None else root / "build" / "fmus" / f"axles{axles}-modal{modal}"
+    return module.build(out, axles=axles, modal=modal)
+
+
+def bridge_parameters(scenario) -> dict:
+    """The bridge FMU's parameters for a Scenario (the same physics as the monolithic solver)."""
+    beam = scenario.beam
+    join = lambda values: " ".join(repr(float(v)) for v in values)  # noqa: E731
+    p = dict(spans=join(beam.spans), EI=join(beam.EI), rhoA=join(beam.rhoA), left_end=beam.left,
+             right_end=beam.right, n_modes=scenario.n_modes, damping=float(scenario.damping),
+             integrator=scenario.integrator, theta=float(scenario.theta), substeps=1)
+    mids = 0.5 * (np.asarray(beam.nodes[:-1]) + np.asarray(beam.nodes[1:]))
+    extra = [m for m in scenario.monitors if not np.any(np.isclose(m, mids, rtol=0, atol=1e-12))]
+    if extra:
+        p["monitor_positions"] = join(extra)
+    rough = scenario.roughness.describe() if hasattr(scenario.roughness, "describe") else {"kind": "custom"}
+    kind = rough.get("kind")
+    if kind in ("none", "smooth"):
+        p["roughness"] = "none"
+    elif kind == "harmonic":
+        p.update(roughness="harmonic", rough_depth=rough["depth"], rough_wavelength=rough["wavelength"])
+    elif kind == "iso8608":
+        if rough.get("Gd0") not in (None, ):
+            raise ParameterError("roughness.Gd0", rough["Gd0"], "a custom Gd0 is not available through the bridge FMU")
+        p.update(roughness="iso8608", rough_class=rough["road_class"], rough_seed=rough["seed"],
+                 rough_n_min=rough["n_min"], rough_n_max=rough["n_max"], rough_n_waves=rough["n_waves"])
+    elif kind == "profile" and rough.get("path"):
+        p.update(roughness="profile", rough_profile=rough["path"],
+                 rough_smoothing=-1.0 if rough.get("smoothing") is None else rough["smoothing"])
+    else:
+        raise ParameterError("roughness", rough, "this roughness cannot be passed to the bridge FMU")
+    return p
+
+
+def vehicle_parameters(scenario, vehicle) -> dict:
+    p = dict(M1=vehicle.M1, M2=vehicle.M2, k=vehicle.k, c=vehicle.c, g=scenario.g, offset=vehicle.offset,
+             v0=scenario.speed.v0, a0=scenario.speed.a, x0=scenario.speed.x0, contact=scenario.contact,
+             integrator=scenario.integrator, theta=float(scenario.theta), substeps=1)
+    if scenario.contact == "compliant":
+        tyre = scenario.tyre
+        p.update(tyre_law=tyre.law, tyre_k=tyre.stiffness, tyre_c=tyre.damping, tyre_exponent=tyre.exponent)
+    return p
+
+
+class CosimSystem:
+    """The scenario's bridge and vehicles as FMUs, with the system protocol of CoupledSystem."""
+
+    def __init__(self, scenario, *, scheme="implicit", acceleration="iqn-ils", tol=1e-10, max_iter=50,
+                 allow_unstable=False, fmu_dir=None):
+        from fmpy import extract
+
+        if scheme not in SCHEMES:
+            raise ParameterError("scheme", scheme, f"must be one of {', '.join(SCHEMES)}")
+        if not (tol > 0 and np.isfinite(tol)):
+            raise ParameterError("coupling_tol", tol, "must be a positive number")
+        if scheme != "implicit" and scenario.contact == "rigid" and not allow_unstable:
+            raise ParameterError("scheme", scheme, "an explicit scheme on rigid contact is the added-mass "
+                                 "instability (NOTES.md section 4): use 'implicit', or compliant contact")
+        for s in range(len(scenario.vehicles)):
+            if scenario.treatment(s) == "plastic":
+                raise ParameterError("recontact", "plastic", "not available with the co-simulation solver; "
+                                     "use 'impact' (its small-dt limit) or --solver monolithic")
+        self.scenario, self.scheme, self.tol, self.max_iter = scenario, scheme, tol, max_iter
+        self.acceleration = make_accelerator(acceleration)
+        self.reference = scenario.system()          # geometry, kinematics and modal data
+        ref = self.reference
+        self.bridge, self.fleet, self.speed, self.g = ref.bridge, ref.fleet, ref.speed, ref.g
+        self.weight, self.t_enter, self.t_leave, self.tyre = ref.weight, ref.t_enter, ref.t_leave, ref.tyre
+        self.h_macro = scenario.crossing_time / scenario.steps
+        self.stats = CouplingStats(scheme if scheme != "implicit" else f"implicit/{self.acceleration.name}")
+        self.messages = []
+        N = self.fleet.n
+        self.n_modal = max(50, scenario.n_modes)
+        paths = ensure_fmus(N, fmu_dir, self.n_modal)
+        self._dirs = [extract(str(paths["VbiBridge"])), extract(str(paths["VbiVehicle"]))]
+        self._fmus = []
+        try:
+            self.b = _Instance(str(paths["VbiBridge"]), self._dirs[0], "bridge", self.messages)
+            self._fmus.append(self.b)
+            self.v = []
+            for s in range(N):
+                inst = _Instance(str(paths["VbiVehicle"]), self._dirs[1], f"vehicle{s}", self.messages)
+                self._fmus.append(inst)
+                self.v.append(inst)
+            self._initialize(scenario)
+        except Exception:
+            self.close()
+            raise
+        self._idx = np.arange(1, N + 1)
+
+    # -- set-up ------------------------------------------------------------------------
+    def _initialize(self, scenario):
+        t0 = float(self.t_enter.min())
+        self.b.set(bridge_parameters(scenario))
+        for s, inst in enumerate(self.v):
+            inst.set(vehicle_parameters(scenario, scenario.vehicles[s]))
+        for inst in self._fmus:
+            inst.fmu.setupExperiment(startTime=t0)
+            inst.fmu.enterInitializationMode()
+        x, v, a = self.positions(t0), self.speed.speed(t0), self.speed.acceleration(t0)
+        self.b.set({**{f"x_{i + 1}": x[i] for i in range(self.fleet.n)},
+                    **{f"v_{i + 1}": v for i in range(self.fleet.n)},
+                    **{f"a_{i + 1}": a for i in range(self.fleet.n)},
+                    **{f"F_{i + 1}": 0.0 for i in range(self.fleet.n)}})
+        for inst in self._fmus:
+            inst.fmu.exitInitializationMode()
+        problems = [f"{inst.fmu.instanceName}: {inst.error()}" for inst in self._fmus if inst.error()]
+        if problems:
+            raise ParameterError("fmu parameters", problems, "rejected by the FMUs")
+        n_mon, n = len(self.scenario.monitors), self.scenario.n_modes
+        self._mon_names = ([f"w_{k}" for k in range(1, n_mon + 1)] + [f"M_{k}" for k in range(1, n_mon + 1)]
+                           + [f"q_{j}" for j in range(1, n + 1)] + [f"qd_{j}" for j in range(1, n + 1)])
+
+    def close(self):
+        """Free the FMU instances and their extracted folders (idempotent)."""
+        for inst in self._fmus:
+            try:
+                inst.close()
+            except Exception:   # noqa: BLE001 - closing what can be closed
+                pass
+        self._fmus = []
+        for d in getattr(self, "_dirs", []):
+            shutil.rmtree(d, ignore_errors=True)
+        self._dirs = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- the system protocol -------------------------------------------------------------
+    @property
+    def beam(self):
+        return self.reference.beam
+
+    @property
+    def monitors(self):
+        return self.reference.monitors
+
+    def positions(self, t):
+        return self.reference.positions(t)
+
+    def kinematic_times(self):
+        return self.reference.kinematic_times()
+
+    def monitor(self, state):
+        return state.w, state.M
+
+    def velocity_field(self, state, x):
+        return self.bridge.velocity_field(state.qd, x)
+
+    def kinetic_energy(self, state):
+        return self.reference.kinetic_energy(state)
+
+    def plastic(self, state, s):
+        """The plastic impulse (N s) for the impact matching's starting point; the plastic
+        treatment itself is not offered through the FMUs (no impulse input)."""
+        J = self.reference.plastic_impulses(state, s)[0]
+        return None, float(J[0])
+
+    def initial_state(self) -> CosimState:
+        N, n = self.fleet.n, self.bridge.n
+        t0 = float(self.t_enter.min())
+        zN, zn = np.zeros(N), np.zeros(n)
+        n_mon = len(self.scenario.monitors)
+        return CosimState(t0, zn, zn, zn, *(zN,) * 9, np.full(N, AHEAD), (None,) * N,
+                          snapshots=tuple(inst.snapshot() for inst in self._fmus),
+                          w=np.zeros(n_mon), M=np.zeros(n_mon))
+
+    def enter_and_leave(self, state, tol):
+        t = state.t
+        entering = np.flatnonzero((state.mode == AHEAD) & (self.t_enter <= t + tol))
+        leaving = np.flatnonzero((state.mode != GONE) & (state.mode != AHEAD) & (self.t_leave <= t + tol))
+        if not (len(entering) or len(leaving)):
+            return state
+        mode, F = state.mode.copy(), state.F.copy()
+        mode[entering] = CONTACT if self.tyre is None else TYRE
+        mode[leaving], F[leaving] = GONE, 0.0
+        return self.equilibrate(replace(state, mode=mode, F=F))
+
+    def equilibrate(self, state):
+        """An instant: a macro step of EPS_STEP of the macro step (FMUs take no zero steps)."""
+        return self.advance(state, 0.0)
+
+    # -- the macro step ------------------------------------------------------------------
+    def advance(self, state: CosimState, h: float) -> CosimState:
+        if h == 0.0:
+            h = EPS_STEP * self.h_macro
+        N = self.fleet.n
+        t0, t1 = state.t, state.t + h
+        mode = state.mode
+        on = (mode != AHEAD) & (mode != GONE)
+        unknown = np.flatnonzero((mode == CONTACT) | (mode == TYRE))
+        F = np.zeros(N)
+        F[unknown] = state.F[unknown]
+        for s in np.flatnonzero(mode == IMPACT):
+            F[s] = state.pulses[s](t1)
+        x0 = self.positions(t0)
+        v0, a0 = float(self.speed.speed(t0)), float(self.speed.acceleration(t0))
+        kin = {**{f"x_{i}": x0[i - 1] for i in self._idx}, **{f"v_{i}": v0 for i in self._idx},
+               **{f"a_{i}": a0 for i in self._idx}}
+        fmu_mode = [FMU_MODE[int(m)] for m in mode]
+
+        def one_pass(F_in, restore):
+            if restore:
+                self.stats.rollbacks += 1
+            for inst, snap in zip(self._fmus, state.snapshots):
+                inst.restore(snap)
+            self.b.set({**kin, **{f"F_{i}": F_in[i - 1] for i in self._idx}})
+            self.b.step(t0, h)
+            deck = self.b.get([f"{q}_{i}" for q in ("u", "ud", "udd") for i in self._idx]).reshape(3, N)
+            deck[:, ~on] = 0.0        # off the bridge: a flat, rigid road
+            if self.scheme == "jacobi":   # the vehicles see the deck of the step's start
+                deck = np.vstack([state.u, state.ud, state.y1dd * 0.0]) * on
+            pc = np.empty(N)
+            for s, inst in enumerate(self.v):
+                inst.set({"u": deck[0, s], "ud": deck[1, s], "udd": deck[2, s], "mode": fmu_mode[s],
+                          "P": F_in[s] if mode[s] == IMPACT else 0.0})
+                inst.step(t0, h)
+                pc[s] = inst.get(["p_c"])[0]
+            return deck, pc
+
+        deck, pc = one_pass(F, restore=False)
+        iterations, residual = 1, 0.0
+        if self.scheme == "implicit" and len(unknown):
+            acc = self.acceleration
+            acc.new_window()
+            scale = float(self.weight.max())
+            while True:
+                residual = float(np.max(np.abs(pc[unknown] - F[unknown]))) / scale
+                if residual <= self.tol:
+                    break
+                if iterations >= self.max_iter:
+                    raise CouplingError(f"at t = {t0:.9g} s the interface did not converge in {iterations} "
+                                        f"iterations: residual {residual:.3g} (relative to the axle load), "
+                                        f"tolerance {self.tol:.3g}")
+                F = F.copy()
+                F[unknown] = acc.next(F[unknown], pc[unknown])
+                deck, pc = one_pass(F, restore=True)
+                iterations += 1
+        elif len(unknown):
+            F = F.copy()
+            F[unknown] = pc[unknown]
+        if h > EPS_STEP * self.h_macro * 1.5:
+            self.stats.iterations.append(iterations)
+            self.stats.residuals.append(residual)
+        return self._read(state, t1, F, deck, mode)
+
+    def _read(self, state, t1, F, deck, mode):
+        """The accepted step: snapshots and outputs."""
+        N = self.fleet.n
+        snaps = tuple(inst.snapshot() for inst in self._fmus)
+        vals = np.array([inst.get(["y1", "y1d", "y1dd", "y2", "y2d", "y2dd"]) for inst in self.v]).T
+        mon = self.b.get(self._mon_names)
+        n_mon, n = len(self.scenario.monitors), self.scenario.n_modes
+        q, qd = mon[2 * n_mon:2 * n_mon + n], mon[2 * n_mon + n:]
+        on = (mode != AHEAD) & (mode != GONE)
+        u = np.where(on, deck[0], 0.0)
+        ud = np.where(on, deck[1], 0.0)
+        F_out = np.where(on, F, 0.0)
+        return replace(state, t=t1, y1=vals[0], y1d=vals[1], y1dd=vals[2], y2=vals[3], y2d=vals[4],
+                       y2dd=vals[5], u=u, ud=ud, F=F_out, snapshots=snaps, w=mon[:n_mon], M=mon[n_mon:2 * n_mon],
+                       q=q, qd=qd)
+
+
+def solve_cosim(scenario, *, scheme="implicit", acceleration="iqn-ils", tol=1e-10, max_iter=50,
+                allow_unstable=False, fmu_dir=None, progress=None):
+    """Simulate ``scenario`` through the FMUs; the Result carries ``coupling`` statistics."""
+    from .monolithic import SolverError, solve
+
+    with CosimSystem(scenario, scheme=scheme, acceleration=acceleration, tol=tol, max_iter=max_iter,
+                     allow_unstable=allow_unstable, fmu_dir=fmu_dir) as system:
+        try:
+            result = solve(scenario, progress=progress, system=system)
+        except SolverError as exc:
+            if exc.partial is not None:
+                exc.partial.extra["coupling"] = system.stats.summary()
+            raise
+        result.extra["coupling"] = system.stats.summary()
+        result.extra["solver"] = "cosim"
+        return result

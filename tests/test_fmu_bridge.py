@@ -1,0 +1,550 @@
+"""The bridge FMU (fmus/bridge/vbi_bridge_fmu.py) built with pythonfmu and driven by fmpy.
+
+Every test goes through the real FMI 2.0 C interface (fmpy's low-level FMU2Slave), with
+logging on so the slave's messages can be checked.  No test provokes an fmi2Fatal: after a
+Fatal, pythonfmu 0.7.0 leaves the instance half-freed and any later call on it is a
+use-after-free (fmus/bridge/README.md), so the instance wrapper refuses to touch one again.
+"""
+import ctypes
+import importlib.util
+import itertools
+import math
+import shutil
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.logging import addLoggerProxy
+from fmpy.validation import validate_fmu
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:   # build_fmus.py lives at the top of the repository
+    sys.path.insert(0, str(ROOT))
+import build_fmus  # noqa: E402
+from master.coupled import CONTACT
+from master.monolithic import solve
+from master.scenario import paper_scenario
+from vbi_bridge.beam import Beam
+from vbi_bridge.modes import modal_basis
+from vbi_bridge.roughness import make_roughness
+
+OK, WARNING, DISCARD, ERROR, FATAL = range(5)
+SPAN, EI, RHOA = 25.0, 5.0e10, 1.0e4
+
+
+# -- logging: one collector for the process ---------------------------------------------
+# fmpy's native proxy formats the variadic message; keep the ctypes objects alive for good.
+class _Log:
+    def __init__(self):
+        self.records = []   # (instance name, status, category, message)
+        self.callbacks = fmi2CallbackFunctions()
+        self._logger = fmi2CallbackLoggerTYPE(self._log)
+        self.callbacks.logger = self._logger
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(ctypes.CDLL(None).calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(ctypes.CDLL(None).free)
+        addLoggerProxy(ctypes.byref(self.callbacks))
+
+    def _log(self, component, instance, status, category, message):
+        self.records.append((instance.decode() if instance else None, status,
+                             category.decode() if category else None, message.decode() if message else ""))
+
+
+LOG = _Log()
+_names = itertools.count()
+
+
+class Bridge:
+    """One instance of a bridge FMU with name-based get/set and its own log records."""
+
+    def __init__(self, unzipped, md, tag="b"):
+        self.md, self.name = md, f"{tag}{next(_names)}"
+        self.var = {v.name: v for v in md.modelVariables}
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        self.fmu.instantiate(callbacks=LOG.callbacks, loggingOn=True)
+        self.alive, self.fatal = True, False
+
+    def _guard(self, call, *args):
+        if self.fatal:
+            raise RuntimeError("instance returned fmi2Fatal: never touch it again")
+        try:
+            return call(*args)
+        except FMICallException as exc:
+            if exc.status == FATAL:
+                self.fatal = True
+            raise
+
+    # values by name, dispatched on the declared type
+    def set(self, **values):
+        for name, value in values.items():
+            kind, vr = self.var[name].type, [self.var[name].valueReference]
+            setter = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "String": self.fmu.setString}[kind]
+            self._guard(setter, vr, [value])
+
+    def get(self, *names):
+        out = []
+        for name in names:
+            kind, vr = self.var[name].type, [self.var[name].valueReference]
+            getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger, "String": self.fmu.getString}[kind]
+            value = self._guard(getter, vr)[0]
+            out.append(value.decode() if kind == "String" else value)
+        return out if len(out) > 1 else out[0]
+
+    def init(self, t0=0.0, **values):
+        self._guard(self.fmu.setupExperiment, None, t0)
+        self._guard(self.fmu.enterInitializationMode)
+        self.set(**values)
+        self._guard(self.fmu.exitInitializationMode)
+        return self
+
+    def step(self, t, h):
+        self._guard(self.fmu.doStep, t, h, False)   # False: a rollback may follow
+
+    def messages(self, min_status=OK):
+        return [(s, m) for (i, s, c, m) in LOG.records if i == self.name and s >= min_status]
+
+    def free(self):
+        if self.alive and not self.fatal:
+            self.alive = False
+            self.fmu.terminate()
+            self.fmu.freeInstance()
+
+
+# -- building and opening ---------------------------------------------------------------
+@pytest.fixture(scope="session")
+def built(tmp_path_factory):
+    """The bridge FMU built with 1 and with 3 axles (different folders: same file name)."""
+    paths = {}
+    for axles in (1, 3):
+        out = tmp_path_factory.mktemp(f"bridge{axles}")
+        paths[axles] = build_fmus.build(out, axles=axles, names=["VbiBridge"])["VbiBridge"]
+    return paths
+
+
+@pytest.fixture(scope="session")
+def opened(built):
+    """{axles: (unzipped folder, model description)}; folders removed at the end."""
+    result = {k: (extract(str(p)), read_model_description(str(p))) for k, p in built.items()}
+    yield result
+    for folder, _ in result.values():
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+@pytest.fixture
+def make(opened):
+    """make(axles=1) -> a fresh instantiated Bridge, terminated and freed after the test."""
+    made = []
+
+    def factory(axles=1, tag="b"):
+        bridge = Bridge(*opened[axles], tag=tag)
+        made.append(bridge)
+        return bridge
+
+    yield factory
+    for bridge in made:
+        bridge.free()
+
+
+PAPER = dict(spans="25", EI=repr(EI), rhoA=repr(RHOA))
+
+
+def run_steps(bridge, n, h, v=20.0, x0=2.0, force=lambda t: 1.0e5 + 2.0e6 * t, t0=0.0,
+              names=("w_1", "M_1", "u_1", "ud_1", "udd_1")):
+    """n steps of a single axle at constant speed; outputs after each step (list of tuples)."""
+    out = []
+    for k in range(n):
+        t = t0 + k * h
+        bridge.set(x_1=x0 + v * t, v_1=v, a_1=0.0, F_1=force(t + h))
+        bridge.step(t, h)
+        out.append(tuple(bridge.get(*names)))
+    return out
+
+
+def started(make, axles=1, **params):
+    values = dict(PAPER, x_1=2.0, v_1=20.0, F_1=1.0e5)
+    values.update(params)
+    return make(axles).init(**values)
+
+
+# -- 1. building, validation, model description ---------------------------------------
+def test_validation_and_model_description(built):
+    for axles, path in built.items():
+        assert validate_fmu(str(path)) == []
+        md = read_model_description(str(path))
+        cs = md.coSimulation
+        assert cs.modelIdentifier == "VbiBridge"
+        assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
+        var = {v.name: v for v in md.modelVariables}
+        per_axle = {f"{n}_{i}" for i in range(1, axles + 1) for n in ("x", "v", "a", "F")}
+        outputs = {f"{n}_{i}" for i in range(1, axles + 1) for n in ("u", "ud", "udd", "mobility")}
+        outputs |= {f"{n}_{k}" for k in range(1, 9) for n in ("w", "M", "monitor_x")} | {"error"}
+        outputs |= {f"{n}_{j}" for j in range(1, 51) for n in ("q", "qd")}
+        params = {"spans", "EI", "rhoA", "left_end", "right_end", "n_modes", "damping", "roughness",
+                  "rough_depth", "rough_wavelength", "rough_class", "rough_seed", "rough_n_min",
+                  "rough_n_max", "rough_n_waves", "rough_profile", "rough_smoothing", "integrator",
+                  "theta", "substeps", "monitor_positions"}
+        assert set(var) == params | per_axle | outputs
+        assert {n for n, v in var.items() if v.causality == "input"} == per_axle
+        assert {n for n, v in var.items() if v.causality == "output"} == outputs
+        assert all(var[n].causality == "parameter" and var[n].variability == "fixed" for n in params)
+        assert all(var[n].type == "Real" and var[n].variability == "continuous" for n in per_axle)
+        assert var["n_modes"].type == "Integer" and var["spans"].type == "String" and var["damping"].type == "Real"
+        assert var["spans"].start == "25" and var["n_modes"].start == "8"
+        # newargs rewrote the default in the shipped copy of the script, under a unique module name
+        with zipfile.ZipFile(path) as z:
+            module = z.read("resources/slavemodule.txt").decode().strip()
+            script = z.read(f"resources/{module}.py").decode()
+        assert module.startswith("vbi_bridge_fmu_")
+        assert f"def __init__(self, axles={axles}, monitors=8, modal=50, **kwargs)" in script
+    with zipfile.ZipFile(built[1]) as a, zipfile.ZipFile(built[3]) as b:
+        assert a.read("resources/slavemodule.txt") != b.read("resources/slavemodule.txt")
+
+
+def test_build_rejects_bad_options(tmp_path):
+    for kwargs in (dict(axles=0), dict(axles=1.5), dict(monitors=-1), dict(names=["Nope"])):
+        with pytest.raises(build_fmus.BuildError):
+            build_fmus.build(tmp_path, **kwargs)
+
+
+# -- 2. rollback ----------------------------------------------------------------------
+def test_rollback_get_set_and_serialize(make):
+    h, names = 1e-3, ("w_1", "M_1", "u_1", "ud_1", "udd_1", "mobility_1")
+    b = started(make, roughness="harmonic", rough_depth=-4e-4, rough_wavelength=2.5)
+    run_steps(b, 5, h)
+    saved = b.fmu.getFMUstate()
+    reference = run_steps(b, 10, h, t0=5 * h, names=names)
+    assert reference[0] != reference[-1]   # the internal state moved between save and restore
+    b.fmu.setFMUstate(saved)
+    assert run_steps(b, 10, h, t0=5 * h, names=names) == reference   # bit-identical
+    # restore the same handle again after diverging with other inputs (in-place array updates)
+    b.fmu.setFMUstate(saved)
+    run_steps(b, 7, h, t0=5 * h, force=lambda t: -3.0e5, v=35.0)
+    b.fmu.setFMUstate(saved)
+    assert run_steps(b, 10, h, t0=5 * h, names=names) == reference
+    # serialised: into this instance and into a second one set up with other parameters
+    blob = b.fmu.serializeFMUstate(saved)
+    assert isinstance(blob, bytes) and len(blob) > 100
+    restored = b.fmu.deSerializeFMUstate(blob)
+    run_steps(b, 3, h, t0=15 * h)
+    b.fmu.setFMUstate(restored)
+    assert run_steps(b, 10, h, t0=5 * h, names=names) == reference
+    other = started(make, n_modes=3, spans="30")
+    state2 = other.fmu.deSerializeFMUstate(blob)
+    other.fmu.setFMUstate(state2)
+    assert other.get("n_modes") == 8 and other.get("spans") == "25"
+    assert run_steps(other, 10, h, t0=5 * h, names=names) == reference
+    for fmu, state in ((b.fmu, saved), (b.fmu, restored), (other.fmu, state2)):
+        fmu.freeFMUstate(state)
+
+
+def _load_slave_in_process():
+    """The slave class imported straight from the source (no FMU), under a private name."""
+    spec = importlib.util.spec_from_file_location("vbi_bridge_fmu_inprocess", ROOT / "fmus/bridge/vbi_bridge_fmu.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.VbiBridge
+
+
+def test_default_pythonfmu_rollback_would_fail():
+    """pythonfmu's own _get/_set_fmu_state keep only registered variables: the modal state,
+    the last force and the time are not restored.  Ours restores all of them."""
+    from pythonfmu import Fmi2Slave
+    cls = _load_slave_in_process()
+
+    def fresh():
+        s = cls(instance_name="inproc")
+        s.F_1, s.x_1, s.v_1 = 1e5, 2.0, 20.0
+        s.setup_experiment(0.0)
+        s.exit_initialization_mode()
+        assert s.error == ""
+        for k in range(3):
+            assert s.do_step(k * 1e-3, 1e-3)
+        return s
+
+    for get, put, works in ((cls._get_fmu_state, cls._set_fmu_state, True),
+                            (Fmi2Slave._get_fmu_state, Fmi2Slave._set_fmu_state, False)):
+        s = fresh()
+        state, q = get(s), s._q.copy()
+        for k in range(3, 8):
+            s.F_1 = 2e5
+            assert s.do_step(k * 1e-3, 1e-3)
+        put(s, state)
+        assert np.array_equal(s._q, q) is works
+        assert bool(s.do_step(3e-3, 1e-3)) is works   # the default leaves the clock at 8 ms
+
+
+# -- 3. equivalence with the monolithic solver ----------------------------------------
+@pytest.mark.parametrize("rough", [False, True], ids=["smooth", "rough"])
+@pytest.mark.parametrize("integrator", ["wilson", "newmark"])
+def test_matches_monolithic_bridge(make, rough, integrator):
+    sc = paper_scenario(0.5, rough=rough, recontact="no-impact", integrator=integrator)
+    r = solve(sc)
+    K = sc.steps
+    assert not r.separations and np.all(r.mode[0, :K + 1] == CONTACT)
+    assert r.t[K] == r.t[K + 1]   # the exit is recorded twice: before and after the switch
+    t, pc, offset = r.t[:K + 1], r.pc[0, :K + 1], sc.vehicles[0].offset
+    beam = sc.beam
+    params = dict(spans=repr(beam.spans[0]), EI=repr(beam.EI[0]), rhoA=repr(beam.rhoA[0]),
+                  n_modes=sc.n_modes, damping=sc.damping, integrator=integrator, theta=sc.theta)
+    if rough:
+        params.update(roughness="harmonic", rough_depth=sc.roughness.depth, rough_wavelength=sc.roughness.wavelength)
+    law = sc.speed
+
+    def kinematics(tk):
+        return dict(x_1=float(law.position(tk, offset)), v_1=float(law.speed(tk)), a_1=float(law.acceleration(tk)))
+
+    b = make().init(t0=t[0], F_1=pc[0], **kinematics(t[0]), **params)
+    got = [b.get("w_1", "M_1", "u_1")]
+    for k in range(K):
+        b.set(F_1=pc[k + 1], **kinematics(t[k]))
+        b.step(t[k], t[k + 1] - t[k])
+        got.append(b.get("w_1", "M_1", "u_1"))
+    got = np.array(got).T
+    for fmu, ref in zip(got, (r.w[0, :K + 1], r.M[0, :K + 1], r.y1[0, :K + 1])):
+        assert np.max(np.abs(fmu - ref)) <= 1e-10 * np.max(np.abs(ref))
+
+
+# -- 4. bad parameters ------------------------------------------------------------------
+BAD = [
+    (dict(spans="-25"), "spans"),
+    (dict(spans="25, 30", EI="5e10 6e10 7e10"), "EI"),
+    (dict(EI="stiff"), "EI"),
+    (dict(rhoA=""), "rhoA"),
+    (dict(n_modes=0), "n_modes"),
+    (dict(n_modes=-3), "n_modes"),
+    (dict(left_end="hinged"), "left_end"),
+    (dict(left_end="free", right_end="free"), "left_end/right_end"),
+    (dict(roughness="bumpy"), "roughness"),
+    (dict(roughness="harmonic", rough_wavelength=0.0), "rough_wavelength"),
+    (dict(roughness="iso8608", rough_class="Z"), "rough_class"),
+    (dict(roughness="profile", rough_profile="/nonexistent/profile.csv"), "rough_profile"),
+    (dict(roughness="profile"), "rough_profile"),
+    (dict(integrator="euler"), "integrator"),
+    (dict(theta=0.5), "theta"),
+    (dict(substeps=0), "substeps"),
+    (dict(damping=-0.1), "damping"),
+    (dict(monitor_positions="3, 40"), "monitor_positions"),
+]
+
+
+@pytest.mark.parametrize("params, name", BAD, ids=[f"{n}={list(p.values())[-1]!r}" for p, n in BAD])
+def test_bad_parameter_is_reported_and_every_step_discarded(make, params, name):
+    b = make().init(**params)   # exitInitializationMode returns OK: fmi2Error is impossible
+    errors = [m for s, m in b.messages(ERROR)]
+    assert any(f"parameter '{name}'" in m for m in errors), errors
+    assert f"parameter '{name}'" in b.get("error")
+    for _ in range(2):
+        with pytest.raises(FMICallException) as info:
+            b.step(0.0, 1e-3)
+        assert info.value.status == DISCARD
+    assert "refusing to step" in b.messages(ERROR)[-1][1]
+    assert not b.fatal
+    b.free()                    # terminate and freeInstance still work
+
+
+# -- 5. step contract, lifecycle, parameters after initialisation -----------------------
+def test_bad_steps_are_discarded_with_both_values(make):
+    b = started(make)
+    t0_outputs = b.get("w_1", "u_1")
+    for t, h, expected in ((0.0, 0.0, ("0.0",)), (0.0, -1e-3, ("-0.001", "0.0")), (0.0, math.nan, ("nan",)),
+                           (math.nan, 1e-3, ("nan", "0.0")), (0.5, 1e-3, ("0.5", "0.0")),
+                           (-1e-3, 1e-3, ("-0.001", "0.0"))):
+        n_before = len(b.messages(ERROR))
+        with pytest.raises(FMICallException) as info:
+            b.step(t, h)
+        assert info.value.status == DISCARD
+        new = [m for s, m in b.messages(ERROR)][n_before:]
+        assert len(new) == 1 and all(v in new[0] for v in expected), new
+    assert b.get("w_1", "u_1") == t0_outputs and b.get("error") == ""   # nothing moved, not stopped
+    b.step(0.0, 1e-3)                       # a good step still works ...
+    b.step(1e-3 + 1e-17, 1e-3)              # ... and the time check tolerates rounding
+    with pytest.raises(FMICallException):
+        b.step(2e-3 + 1e-9, 1e-3)           # but not a real gap
+
+
+def test_clock_tolerates_rounding_late_in_a_long_run(make):
+    """At t = 1e5 s an ulp is 1.5e-11 s, more than 1e-9 of a 1 ms step: a host stepping at
+    t0 + k h must not be rejected because its t and the FMU's t + h round differently."""
+    t0, h = 1.0e5, 1e-3
+    b = make().init(t0=t0, **PAPER, x_1=2.0, v_1=20.0)
+    mismatches = 0
+    for k in range(300):
+        mismatches += (t0 + k * h) != ((t0 + (k - 1) * h) + h)
+        b.step(t0 + k * h, h)
+    assert mismatches > 0 and b.get("error") == ""
+    with pytest.raises(FMICallException):
+        b.step(t0 + 300 * h + 1e-9, h)
+
+
+def test_step_outside_the_initialised_life_is_discarded(make):
+    b = make()
+    with pytest.raises(FMICallException) as info:
+        b.step(0.0, 1e-3)                   # before setupExperiment
+    assert info.value.status == DISCARD
+    b.fmu.setupExperiment(None, 0.0)
+    b.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        b.step(0.0, 1e-3)                   # in initialisation mode
+    b.set(**PAPER)
+    b.fmu.exitInitializationMode()
+    b.step(0.0, 1e-3)
+    b.fmu.terminate()
+    with pytest.raises(FMICallException) as info:
+        b.step(1e-3, 1e-3)                  # after terminate
+    assert info.value.status == DISCARD
+    msgs = [m for s, m in b.messages(ERROR)]
+    assert len(msgs) == 3 and all("before initialisation ended (or after terminate)" in m for m in msgs)
+    b.fmu.freeInstance()
+    b.alive = False
+
+
+def test_parameter_set_after_initialisation_is_ignored_with_a_warning(make):
+    a, b = started(make), started(make)
+    b.set(n_modes=2, spans="40", theta=2.0, substeps=3)
+    assert b.get("n_modes") == 8 and b.get("spans") == "25" and b.get("theta") == 1.4
+    warnings = [m for s, m in b.messages(WARNING) if s == WARNING]
+    assert len(warnings) == 4 and "parameter 'n_modes' is fixed" in warnings[0]
+    assert run_steps(a, 20, 1e-3) == run_steps(b, 20, 1e-3)
+
+
+# -- 6. many instances, reset, side by side ---------------------------------------------
+def test_many_instantiations_and_resets(make, opened):
+    reference = run_steps(started(make), 3, 1e-3)
+    for i in range(200):
+        b = Bridge(*opened[1], tag="cycle")
+        if i % 40 == 0:   # initialising costs ~50 ms (the modes): do it now and then
+            b.init(**PAPER, x_1=2.0, v_1=20.0, F_1=1.0e5)
+            assert run_steps(b, 3, 1e-3) == reference
+        b.free()
+    b = started(make)
+    for _ in range(10):
+        b.fmu.reset()     # re-creates the Python object: parameters are back at their defaults
+        assert b.get("spans") == "25" and b.get("n_modes") == 8 and b.get("error") == ""
+        b.init(**PAPER, x_1=2.0, v_1=20.0, F_1=1.0e5)
+        assert run_steps(b, 3, 1e-3) == reference
+
+
+def test_two_instances_side_by_side(make):
+    a, b = started(make), started(make)
+    c = started(make, EI="6e10")   # a third one with other parameters must not disturb them
+    h = 1e-3
+    for k in range(20):
+        for inst in (a, c, b):
+            inst.set(x_1=2.0 + 20.0 * k * h, v_1=20.0, F_1=1e5 + 1e7 * k * h)
+            inst.step(k * h, h)
+        assert a.get("w_1", "M_1", "u_1", "udd_1") == b.get("w_1", "M_1", "u_1", "udd_1")
+    assert a.get("w_1") != c.get("w_1")
+
+
+def test_one_and_three_axle_fmus_in_one_process(make):
+    """Same force on one axle, or split over three at the same place, gives the same bridge;
+    an axle off the deck carries no load and sees no surface."""
+    one, three = started(make, 1), make(3)
+    three.init(**PAPER, x_1=2.0, x_2=2.0, x_3=-5.0, v_1=20.0, v_2=20.0, v_3=20.0, F_1=4e4, F_2=6e4, F_3=7e6)
+    h = 1e-3
+    for k in range(30):
+        t = k * h
+        force = 1e5 + 3e6 * (t + h)
+        one.set(x_1=2.0 + 20.0 * t, v_1=20.0, F_1=force)
+        three.set(x_1=2.0 + 20.0 * t, x_2=2.0 + 20.0 * t, x_3=-5.0 + 20.0 * t, v_1=20.0, v_2=20.0, v_3=20.0,
+                  F_1=0.4 * force, F_2=0.6 * force, F_3=7e6)
+        one.step(t, h)
+        three.step(t, h)
+        w1, w3 = one.get("w_1"), three.get("w_1")
+        assert abs(w3 - w1) <= 1e-12 * abs(w1)
+        assert three.get("u_1") == pytest.approx(three.get("u_2"), rel=1e-14)
+        assert abs(three.get("u_1") - one.get("u_1")) <= 1e-12 * abs(one.get("u_1"))
+        assert three.get("u_3") == 0.0 and three.get("mobility_3") == 0.0   # x_3 < 0 throughout
+
+
+# -- 7. sub-steps -----------------------------------------------------------------------
+def test_substeps_equal_smaller_communication_steps(make):
+    """substeps=4 with step 4h equals 4 steps of h, also with acceleration and an axle
+    that enters the bridge during the run (F linear in time)."""
+    v0, acc, x0, h = 20.0, 3.0, -1.0, 1e-3
+    names = ("w_1", "M_1", "u_1", "ud_1", "udd_1")
+
+    def force(t):
+        return 1e5 + 4e6 * t
+
+    def drive(b, hh, n):
+        out = []
+        for k in range(n):
+            t = k * hh
+            b.set(x_1=x0 + v0 * t + 0.5 * acc * t * t, v_1=v0 + acc * t, a_1=acc, F_1=force(t + hh))
+            b.step(t, hh)
+            out.append(b.get(*names))
+        return np.array(out)
+
+    init = dict(PAPER, x_1=x0, v_1=v0, a_1=acc, F_1=force(0.0), roughness="harmonic",
+                rough_depth=-4e-4, rough_wavelength=2.5)
+    coarse = drive(make().init(substeps=4, **init), 4 * h, 60)
+    fine = drive(make().init(**init), h, 240)[3::4]
+    scale = np.abs(fine).max(axis=0)
+    assert np.all(np.abs(coarse - fine) <= 1e-12 * scale)
+    assert np.all(scale > 0)
+
+
+# -- parameters reach the kernels -------------------------------------------------------
+def test_initial_outputs_from_the_kernels(make, tmp_path):
+    """At rest: u = r(x), u' = v r'(x); mobility = sum Phi^2/m; monitor slots and positions."""
+    spans, x, v = (20.0, 30.0), 27.5, 15.0
+    beam = Beam.uniform(spans, EI, RHOA)
+    modes = modal_basis(beam, 6)
+    profile = tmp_path / "profile.csv"
+    xs = np.linspace(-1.0, 51.0, 200)
+    profile.write_text("x,r\n" + "\n".join(f"{float(a)!r},{1e-3 * math.sin(a)!r}" for a in xs))
+    cases = [(dict(roughness="iso8608", rough_class="C", rough_seed=7, rough_n_waves=300),
+              make_roughness("iso8608", road_class="C", seed=7, n_waves=300)),
+             (dict(roughness="profile", rough_profile=str(profile)),
+              make_roughness("profile", path=str(profile))),
+             (dict(roughness="profile", rough_profile=str(profile), rough_smoothing=0.0),
+              make_roughness("profile", path=str(profile), smoothing=0.0))]
+    for params, rough in cases:
+        b = make().init(spans="20, 30", EI="5e10", rhoA="1e4 1e4", n_modes=6, monitor_positions="5 45",
+                        x_1=x, v_1=v, F_1=0.0, **params)
+        assert b.get("error") == ""
+        r, r1, _ = rough(np.array([x]))
+        assert b.get("u_1") == pytest.approx(r[0], rel=1e-12, abs=1e-18)
+        assert b.get("ud_1") == pytest.approx(v * r1[0], rel=1e-12, abs=1e-18)
+        phi = modes.shapes(np.array([x]), (0,))[0][:, 0]
+        assert b.get("mobility_1") == pytest.approx(np.sum(phi ** 2 / modes.mass), rel=1e-12)
+        assert [b.get(f"monitor_x_{k}") for k in range(1, 9)] == [10.0, 35.0, 5.0, 45.0, 0, 0, 0, 0]
+        assert [b.get(f"w_{k}") for k in range(1, 9)] == [0.0] * 8
+        b.free()
+
+
+def test_initial_acceleration_is_the_equilibrium_one(make):
+    """q'' at t0 balances the initial force, so u'' at t0 is the deck's response to F_1."""
+    b = started(make, x_1=12.5, F_1=2e5)
+    modes = modal_basis(Beam.uniform([SPAN], EI, RHOA), 8)
+    phi = modes.shapes(np.array([12.5]), (0,))[0][:, 0]
+    assert b.get("udd_1") == pytest.approx(-2e5 * np.sum(phi ** 2 / modes.mass), rel=1e-12)
+
+
+def test_modal_outputs_equal_the_monolithic_modal_state(make):
+    """q_j, qd_j outputs (the master's deck velocity for Fig. 12): equal to the monolithic
+    solver's modal state after the same force history, and 0 beyond n_modes."""
+    import numpy as np
+
+    sc = paper_scenario(0.5, recontact="no-impact", steps=50)
+    system = sc.system()
+    state = system.enter_and_leave(system.initial_state(), 1e-12)
+    h = sc.crossing_time / sc.steps
+    b = make().init(0.0, **PAPER, x_1=0.0, v_1=sc.speed.v0, F_1=float(state.F[0]))
+    for _ in range(20):
+        nxt = system.advance(state, h)
+        b.set(x_1=float(sc.speed.position(state.t)), v_1=sc.speed.v0, a_1=0.0, F_1=float(nxt.F[0]))
+        b.step(state.t, h)
+        state = nxt
+    q = np.array(b.get(*[f"q_{j}" for j in range(1, 9)]))
+    qd = np.array(b.get(*[f"qd_{j}" for j in range(1, 9)]))
+    np.testing.assert_allclose(q, state.q, rtol=0, atol=1e-10 * np.abs(state.q).max())
+    np.testing.assert_allclose(qd, state.qd, rtol=0, atol=1e-10 * np.abs(state.qd).max())
+    assert b.get("q_9", "qd_50") == [0.0, 0.0]

@@ -1,0 +1,513 @@
+"""The VbiVehicle FMU through fmpy's low-level API: validation, equivalence with the
+monolithic solver's vehicle part, free flight, rollback, the error contract, instances."""
+import ctypes
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:   # build_fmus.py lives at the top of the repository
+    sys.path.insert(0, str(ROOT))
+import build_fmus  # noqa: E402
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.validation import validate_fmu
+from master.coupled import CONTACT, CoupledSystem
+from master.monolithic import solve
+from master.scenario import paper_scenario
+from vbi_vehicle.steppers import Stepper
+from vbi_vehicle.tyre import Tyre, step_compliant_ends
+from vbi_vehicle.vehicle import Fleet, Vehicle, free_flight_exact
+
+OUTPUTS = ("p_c", "y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "x", "v", "a", "gap")
+PARAMS = dict(M1=2.5e4, M2=1.0e5, k=1.0e5 * 12.0**2, c=2 * 0.125 * 1.0e5 * 12.0, g=9.81)
+LIBC = ctypes.CDLL(None)
+
+
+@pytest.fixture(scope="module")
+def fmu_path(tmp_path_factory):
+    return build_fmus.build_one("VbiVehicle", tmp_path_factory.mktemp("fmus"), {})
+
+
+@pytest.fixture(scope="module")
+def unpacked(fmu_path, tmp_path_factory):
+    md = read_model_description(str(fmu_path))
+    return md, extract(str(fmu_path), str(tmp_path_factory.mktemp("unzipped")))
+
+
+def unformat(message: bytes) -> str:
+    """The slave sends its message as a printf format with no arguments ('%' as '%%')."""
+    return message.decode().replace("%%", "%") if message else ""
+
+
+class Vehicle_FMU:
+    """One instance, variables by name, its own log records.
+
+    fmpy's ``addLoggerProxy`` keeps ONE process-wide logger (the last one registered): with
+    one per instance, every FMU's messages would go to the newest instance, and to freed
+    memory once it is gone.  So this logger is called directly, without the proxy, and
+    formats the message itself (``unformat``).
+    """
+
+    def __init__(self, unpacked, name="vehicle"):
+        md, unzipdir = unpacked
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.type = {v.name: v.type for v in md.modelVariables}
+        self.records, self.raw = [], []
+
+        def log(comp, inst, status, cat, msg):
+            self.records.append((status, unformat(msg)))
+            self.raw.append(msg)
+
+        self._logger = fmi2CallbackLoggerTYPE(log)
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = self._logger
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(LIBC.calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(LIBC.free)
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
+        self.t = 0.0
+
+    def set(self, **values):
+        for name, value in values.items():
+            kind, vr = self.type[name], [self.vr[name]]
+            if kind == "Real":
+                self.fmu.setReal(vr, [float(value)])
+            elif kind == "Integer":
+                self.fmu.setInteger(vr, [int(value)])
+            else:
+                self.fmu.setString(vr, [str(value)])
+
+    def init(self, params=None, **inputs):
+        self.fmu.setupExperiment(startTime=self.t)
+        self.set(**(params or {}))
+        self.fmu.enterInitializationMode()
+        self.set(**inputs)
+        self.fmu.exitInitializationMode()
+        return self
+
+    def get(self, *names):
+        return np.array(self.fmu.getReal([self.vr[n] for n in names]))
+
+    def outputs(self):
+        return (tuple(self.get(*OUTPUTS)), self.fmu.getInteger([self.vr["in_contact"]])[0], self.error())
+
+    def error(self):
+        return self.fmu.getString([self.vr["error"]])[0].decode()
+
+    def step(self, h, **inputs):
+        self.set(**inputs)
+        self.fmu.doStep(self.t, h, noSetFMUStatePriorToCurrentPoint=False)
+        self.t += h
+
+    def errors(self):
+        return [m for s, m in self.records if s >= 3]
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+@pytest.fixture
+def make(unpacked):
+    made = []
+
+    def factory(params=None, name="vehicle", **inputs):
+        inst = Vehicle_FMU(unpacked, name)
+        made.append(inst)
+        return inst.init(params, **inputs)
+
+    yield factory
+    for inst in made:
+        inst.close()
+
+
+# -- the model description ------------------------------------------------------------------
+def test_fmpy_validation_and_capabilities(fmu_path):
+    assert validate_fmu(str(fmu_path)) == []
+    md = read_model_description(str(fmu_path))
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    variables = {v.name: v for v in md.modelVariables}
+    for name in OUTPUTS + ("in_contact", "error"):
+        assert variables[name].causality == "output" and variables[name].initial == "exact"
+    for name in ("u", "ud", "udd", "mode", "P"):
+        assert variables[name].causality == "input"
+    assert variables["mode"].type == "Integer" and variables["mode"].variability == "discrete"
+    assert {v.name for v in md.modelVariables if v.causality == "parameter"} == {
+        "M1", "M2", "k", "c", "g", "offset", "v0", "a0", "x0", "contact", "tyre_law", "tyre_k", "tyre_c",
+        "tyre_exponent", "integrator", "theta", "substeps"}
+
+
+# -- rigid contact: the monolithic solver's vehicle part, step by step ------------------------
+@pytest.fixture(scope="module", params=["wilson", "newmark"])
+def monolithic_history(request):
+    """The coupled system stepped as master.monolithic does, keeping u, u', u'' and y2, p_c."""
+    sc = paper_scenario(0.5, rough=True, recontact="no-impact", integrator=request.param)
+    system = CoupledSystem(sc.bridge(), sc.fleet(), sc.speed, sc.g)
+    h = sc.crossing_time / sc.steps
+    state = system.enter_and_leave(replace(system.initial_state(), t=0.0), 1e-9 * h)
+    hist = [state]
+    for _ in range(sc.steps):
+        hist.append(system.advance(hist[-1], h))
+    assert all(s.mode[0] == CONTACT for s in hist) and min(s.F[0] for s in hist) > 0   # no separation
+    reference = solve(sc)                       # ... and it is the solver's own history
+    _, first = np.unique(reference.t, return_index=True)
+    assert np.max(np.abs(reference.y1[0][first] - [s.y1[0] for s in hist])) < 1e-14
+    return sc, h, hist
+
+
+def test_rigid_contact_reproduces_the_monolithic_vehicle(make, monolithic_history):
+    sc, h, hist = monolithic_history
+    veh = sc.vehicles[0]
+    params = dict(M1=veh.M1, M2=veh.M2, k=veh.k, c=veh.c, g=sc.g, offset=veh.offset, v0=sc.speed.v0,
+                  a0=sc.speed.a, x0=sc.speed.x0, integrator=sc.integrator, theta=sc.theta)
+    s0 = hist[0]
+    fmu = make(params, u=s0.y1[0], ud=s0.y1d[0], udd=s0.y1dd[0], mode=1)
+    out = {n: [v] for n, v in zip(("y2", "p_c"), fmu.get("y2", "p_c"))}
+    for prev, s in zip(hist, hist[1:]):
+        fmu.t = prev.t                          # the same communication points
+        fmu.step(h, u=s.y1[0], ud=s.y1d[0], udd=s.y1dd[0], mode=1)
+        y2, p_c, y1, gap, x = fmu.get("y2", "p_c", "y1", "gap", "x")
+        out["y2"].append(y2)
+        out["p_c"].append(p_c)
+        assert y1 == s.y1[0] and gap == 0.0
+        assert x == pytest.approx(s.t * sc.speed.v0, rel=1e-14)
+    y2_ref, pc_ref = np.array([s.y2[0] for s in hist]), np.array([s.F[0] for s in hist])
+    assert np.max(np.abs(np.array(out["y2"]) - y2_ref)) <= 1e-10 * np.max(np.abs(y2_ref))
+    assert np.max(np.abs(np.array(out["p_c"]) - pc_ref) / np.abs(pc_ref)) <= 1e-10
+    assert fmu.errors() == []
+
+
+# -- free flight ------------------------------------------------------------------------------
+def fly(make, n, T, integrator):
+    """Mode 2 from rest in static equilibrium on a still surface that then falls far away."""
+    fmu = make(dict(PARAMS, integrator=integrator), u=0.0, ud=0.0, udd=0.0, mode=2)
+    assert fmu.get("p_c")[0] == 0.0
+    for _ in range(n):
+        fmu.step(T / n, u=-100.0, mode=2)
+    return fmu.get("y1", "y2", "p_c", "gap")
+
+
+@pytest.mark.parametrize("integrator", ["wilson", "newmark"])
+def test_free_flight_matches_closed_form_at_order_two(make, integrator):
+    T = 0.25
+    exact = np.array(free_flight_exact(Vehicle(**{k: PARAMS[k] for k in ("M1", "M2", "k", "c")}),
+                                       T, 0.0, 0.0, 0.0, 0.0, PARAMS["g"]))
+    errors = []
+    for n in (50, 100, 200):
+        y1, y2, p_c, gap = fly(make, n, T, integrator)
+        assert p_c == 0.0 and gap == pytest.approx(y1 + 100.0)
+        errors.append(np.max(np.abs([y1, y2] - exact)))
+    order = np.polyfit(np.log([50, 100, 200]), np.log(errors), 1)[0]
+    assert -2.2 < order < -1.8
+    assert errors[-1] < 1e-3 * np.max(np.abs(exact))
+
+
+# -- rollback ----------------------------------------------------------------------------------
+def surface(t):
+    return 1e-3 * math.sin(40 * t), 4e-2 * math.cos(40 * t), -1.6 * math.sin(40 * t)
+
+
+def run(fmu, t0, n, h, mode=1):
+    out = []
+    for i in range(n):
+        u, ud, udd = surface(t0 + (i + 1) * h)
+        fmu.step(h, u=u, ud=ud, udd=udd, mode=mode, P=0.0)
+        out.append(fmu.outputs())
+    return out
+
+
+@pytest.mark.parametrize("contact", ["rigid", "compliant"])
+def test_rollback_is_bit_identical(make, contact):
+    h = 1e-3
+    fmu = make(dict(PARAMS, contact=contact), u=0.0, ud=4e-2, udd=0.0)
+    run(fmu, 0.0, 10, h)
+    state, t_saved = fmu.fmu.getFMUstate(), fmu.t
+    first = run(fmu, t_saved, 15, h)
+    fmu.fmu.setFMUstate(state)
+    fmu.t = t_saved
+    assert run(fmu, t_saved, 15, h) == first
+    # restore the same handle again after different inputs
+    fmu.fmu.setFMUstate(state)
+    fmu.t = t_saved
+    fmu.step(h, u=0.5, ud=3.0, udd=-7.0, mode=2, P=9.0)
+    fmu.fmu.setFMUstate(state)
+    fmu.t = t_saved
+    assert run(fmu, t_saved, 15, h) == first
+    # serialise, diverge, deserialise, restore
+    blob = fmu.fmu.serializeFMUstate(state)
+    fmu.fmu.freeFMUstate(state)
+    run(fmu, fmu.t, 5, h)
+    state2 = fmu.fmu.deSerializeFMUstate(blob)
+    fmu.fmu.setFMUstate(state2)
+    fmu.fmu.freeFMUstate(state2)
+    fmu.t = t_saved
+    assert run(fmu, t_saved, 15, h) == first
+    assert fmu.errors() == []
+
+
+def test_rollback_across_a_mode_switch(make):
+    h = 1e-3
+    fmu = make(PARAMS, u=0.0, ud=4e-2, udd=0.0, mode=1)
+    run(fmu, 0.0, 5, h, mode=1)
+    state, t_saved = fmu.fmu.getFMUstate(), fmu.t
+    flight = run(fmu, t_saved, 10, h, mode=2)
+    assert [o[1] for o in flight] == [0] * 10 and all(o[0][0] == 0.0 for o in flight)
+    back = run(fmu, fmu.t, 5, h, mode=1)             # re-attached: y1 = u, p_c from eq. 1
+    assert all(o[1] == 1 and o[0][10] == 0.0 for o in back)
+    fmu.fmu.setFMUstate(state)
+    fmu.t = t_saved
+    contact = run(fmu, t_saved, 10, h, mode=1)      # the other branch from the same instant
+    assert contact != flight and all(o[1] == 1 for o in contact)
+    fmu.fmu.setFMUstate(state)
+    fmu.t = t_saved
+    assert run(fmu, t_saved, 10, h, mode=2) == flight
+    assert run(fmu, fmu.t, 5, h, mode=1) == back
+    fmu.fmu.freeFMUstate(state)
+
+
+# -- mode switches as the monolithic solver makes them ----------------------------------------------
+def test_separation_keeps_accelerations_continuous_at_zero_force(make):
+    """Leaving contact re-equilibrates with the free equations: where p_c = 0 (NOTES.md 1)
+    the accelerations do not jump; the wheel keeps its position and velocity."""
+    W = (PARAMS["M1"] + PARAMS["M2"]) * PARAMS["g"]
+    fmu = make(PARAMS, u=0.0, ud=0.0, udd=0.0, mode=1)
+    # the surface accelerates downwards until eq. 1 gives p_c = 0 at rest: u'' = -W/M1
+    fmu.step(1e-3, u=0.0, ud=0.0, udd=-W / PARAMS["M1"], mode=1)
+    p_c, y1dd, y2dd = fmu.get("p_c", "y1dd", "y2dd")
+    before = fmu.get("y1", "y1d", "y2", "y2d")
+    assert abs(p_c) < 1e-9 * W
+    state = fmu.fmu.getFMUstate()
+    fmu.step(1e-9, u=0.0, ud=0.0, udd=0.0, mode=2)        # a (near) instant of flight
+    assert fmu.get("y1dd", "y2dd") == pytest.approx([y1dd, y2dd], rel=1e-6, abs=1e-6)
+    expect = before + 1e-9 * np.array([0.0, y1dd, 0.0, y2dd])
+    assert fmu.get("y1", "y1d", "y2", "y2d") == pytest.approx(expect, rel=1e-6, abs=1e-15)
+    assert fmu.get("p_c")[0] == 0.0 and fmu.fmu.getInteger([fmu.vr["in_contact"]])[0] == 0
+    fmu.fmu.setFMUstate(state)
+    fmu.fmu.freeFMUstate(state)
+
+
+def test_leaving_contact_under_load_re_equilibrates(make):
+    """At rest on the deck p_c = W; switched to flight the wheel's acceleration jumps to the
+    free value -W/M1 (the preload of eq. 51) while position and velocity stay."""
+    W = (PARAMS["M1"] + PARAMS["M2"]) * PARAMS["g"]
+    fmu = make(PARAMS, u=0.0, ud=0.0, udd=0.0, mode=1)
+    assert fmu.get("p_c", "y1dd", "y2dd") == pytest.approx([W, 0.0, 0.0])
+    fmu.step(1e-9, mode=2)
+    y1, y1d, y1dd, y2dd = fmu.get("y1", "y1d", "y1dd", "y2dd")
+    assert y1dd == pytest.approx(-W / PARAMS["M1"], rel=1e-6) and abs(y2dd) < 1e-3
+    assert abs(y1) < 1e-15 and y1d == pytest.approx(-W / PARAMS["M1"] * 1e-9, rel=1e-6)
+
+
+def test_flight_to_impact_with_no_force_continues_the_flight_exactly(make):
+    """Flight -> impact keeps the accelerations, as master.monolithic does (the pulse starts
+    at 0): with P = 0 the motion is the flight's, bit for bit."""
+    a = make(PARAMS, u=0.0, ud=4e-2, mode=1, name="a")
+    b = make(PARAMS, u=0.0, ud=4e-2, mode=1, name="b")
+    for fmu in (a, b):
+        run(fmu, 0.0, 3, 1e-3, mode=1)
+        run(fmu, fmu.t, 4, 1e-3, mode=2)
+    assert run(a, a.t, 6, 1e-3, mode=2) == [(o[0], 0, "") for o in run(b, b.t, 6, 1e-3, mode=3)]
+
+
+def test_re_attach_takes_the_surface_motion(make):
+    """Flight -> contact: y1, y1', y1'' become the surface's at the switch, p_c follows eq. 1."""
+    fmu = make(PARAMS, u=0.0, ud=4e-2, mode=1)
+    run(fmu, 0.0, 5, 1e-3, mode=2)
+    y2_before = fmu.get("y2")[0]
+    u0, ud0, udd0 = surface(fmu.t)
+    state = fmu.fmu.getFMUstate()
+    fmu.step(1e-12, u=u0, ud=ud0, udd=udd0, mode=1)          # an instant of contact
+    y1, y1d, y1dd, y2, y2dd, p_c = fmu.get("y1", "y1d", "y1dd", "y2", "y2dd", "p_c")
+    assert (y1, y1d, y1dd) == (u0, ud0, udd0) and y2 == pytest.approx(y2_before, abs=1e-12)
+    assert p_c == pytest.approx((PARAMS["M1"] + PARAMS["M2"]) * PARAMS["g"] + PARAMS["M1"] * udd0
+                                + PARAMS["M2"] * y2dd, rel=1e-12)
+    # the body acceleration is eq. 34's at that instant
+    y2d = fmu.get("y2d")[0]
+    assert PARAMS["M2"] * y2dd == pytest.approx(-PARAMS["c"] * (y2d - ud0) - PARAMS["k"] * (y2 - u0), rel=1e-6)
+    fmu.fmu.setFMUstate(state)
+    fmu.fmu.freeFMUstate(state)
+
+
+def test_impact_force_acts_on_the_wheel(make):
+    """Mode 3: the prescribed force P (linear over the step) pushes the wheel up; p_c = P."""
+    a = make(PARAMS, u=0.0, mode=2)
+    b = make(PARAMS, u=0.0, mode=2, name="other")
+    for fmu, P in ((a, 0.0), (b, 5e5)):
+        fmu.step(1e-3, u=-1.0, mode=3, P=P)
+        fmu.step(1e-3, u=-1.0, mode=3, P=P)
+    assert a.get("p_c")[0] == 0.0 and b.get("p_c")[0] == 5e5
+    assert b.get("y1dd")[0] - a.get("y1dd")[0] == pytest.approx(5e5 / PARAMS["M1"], rel=0.05)
+
+
+def test_compliant_contact_matches_the_kernel(make):
+    """Compliant: the FMU is tyre.step_compliant_ends with the end-of-step surface and the
+    tyre force linear over the step from its previous value."""
+    tyre = Tyre("hertz", 3e10, 1e5, 1.5)
+    fleet, st, h = Fleet.of([Vehicle(PARAMS["M1"], PARAMS["M2"], PARAMS["k"], PARAMS["c"])]), Stepper.wilson(1.4), 1e-3
+    fmu = make(dict(PARAMS, contact="compliant", tyre_law="hertz", tyre_k=3e10, tyre_c=1e5, tyre_exponent=1.5),
+               u=0.0, ud=4e-2, udd=0.0, mode=2)
+    Y, Yd = np.zeros((1, 2)), np.array([[4e-2, 0.0]])
+    Y, Yd, Ydd, F = step_compliant_ends(st, 0.0, fleet, tyre, Y, Yd, Yd * 0, [0.0], [0.0], [4e-2], PARAMS["g"])
+    assert fmu.get("p_c")[0] == F[0] == (PARAMS["M1"] + PARAMS["M2"]) * PARAMS["g"]
+    for i in range(30):
+        cur = surface((i + 1) * h)
+        fmu.step(h, u=cur[0], ud=cur[1], udd=cur[2], mode=2)    # mode is ignored
+        Y, Yd, Ydd, F = step_compliant_ends(st, h, fleet, tyre, Y, Yd, Ydd, F, [cur[0]], [cur[1]], PARAMS["g"])
+        assert fmu.get("y1", "y2", "y1d", "y2d", "p_c") == pytest.approx([*Y[0], *Yd[0], F[0]], rel=1e-12)
+        assert fmu.fmu.getInteger([fmu.vr["in_contact"]])[0] == 1
+    # the deck drops away: the tyre unloads, in_contact goes to 0 and p_c to exactly 0
+    fmu.step(h, u=-0.5, ud=-20.0, udd=0.0)
+    fmu.step(h, u=-0.6, ud=-20.0, udd=0.0)
+    assert fmu.get("p_c")[0] == 0.0 and fmu.fmu.getInteger([fmu.vr["in_contact"]])[0] == 0
+    assert fmu.get("gap")[0] > 0
+
+
+@pytest.mark.parametrize("integrator", ["wilson", "newmark"])
+def test_compliant_contact_reproduces_the_monolithic_vehicle_through_separation(make, integrator):
+    """master.coupled's compliant (TYRE) step on the rough paper case at alpha = 0.7 with a
+    stiff tyre, where the wheel leaves the deck and lands again by itself: driven with that
+    run's surface history, the FMU gives its y1, y2 and tyre force at every step."""
+    sc = paper_scenario(0.7, rough=True, contact="compliant", tyre=Tyre("linear", 1e10, 0.0),
+                        integrator=integrator)
+    system, h = sc.system(), sc.crossing_time / sc.steps
+    hist = [system.enter_and_leave(replace(system.initial_state(), t=0.0), 1e-9 * h)]
+    for _ in range(sc.steps):
+        hist.append(system.advance(hist[-1], h))
+    F_ref = np.array([s.F[0] for s in hist])
+    landings = np.count_nonzero(np.diff((F_ref > 0).astype(int)) == 1)
+    assert np.count_nonzero(F_ref == 0.0) > 20 and landings >= 5     # it separates and lands again
+    veh = sc.vehicles[0]
+    fmu = make(dict(M1=veh.M1, M2=veh.M2, k=veh.k, c=veh.c, g=sc.g, v0=sc.speed.v0, integrator=integrator,
+                    contact="compliant", tyre_law="linear", tyre_k=1e10, tyre_c=0.0),
+               u=hist[0].u[0], ud=hist[0].ud[0])
+    got = [fmu.get("y1", "y2", "p_c")]
+    contact = [fmu.fmu.getInteger([fmu.vr["in_contact"]])[0]]
+    for prev, s in zip(hist, hist[1:]):
+        fmu.t = prev.t
+        fmu.step(h, u=s.u[0], ud=s.ud[0])
+        got.append(fmu.get("y1", "y2", "p_c"))
+        contact.append(fmu.fmu.getInteger([fmu.vr["in_contact"]])[0])
+    got = np.array(got)
+    for col, name in enumerate(("y1", "y2")):
+        ref = np.array([getattr(s, name)[0] for s in hist])
+        assert np.max(np.abs(got[:, col] - ref)) <= 1e-10 * np.max(np.abs(ref))
+    assert np.max(np.abs(got[:, 2] - F_ref)) <= 1e-10 * system.weight[0]
+    assert np.array_equal(np.array(contact) == 1, F_ref > 0)
+    assert fmu.errors() == []
+
+
+def test_substeps_converge_to_the_same_motion(make):
+    results = []
+    for substeps in (1, 4):
+        fmu = make(dict(PARAMS, substeps=substeps), u=0.0, ud=4e-2, udd=0.0, name=f"s{substeps}")
+        out = run(fmu, 0.0, 50, 2e-3)
+        results.append(np.array([o[0][4] for o in out]))
+    assert not np.array_equal(results[0], results[1])
+    assert np.max(np.abs(results[0] - results[1])) < 1e-2 * np.max(np.abs(results[1]))
+
+
+# -- the error contract --------------------------------------------------------------------------
+@pytest.mark.parametrize("params, field", [
+    (dict(M1=-1.0), "M1"),
+    (dict(k=0.0), "k"),
+    (dict(contact="bouncy"), "contact"),
+    (dict(contact="compliant", tyre_k=0.0), "tyre_k"),
+    (dict(contact="compliant", tyre_k=-5.0), "tyre_k"),
+    (dict(theta=0.9), "theta"),
+    (dict(substeps=0), "substeps"),
+    (dict(integrator="euler"), "integrator"),
+    (dict(v0=0.0), "v0"),
+])
+def test_bad_parameters_are_reported_and_refused(make, params, field):
+    fmu = make(params, u=0.0)                       # exitInitializationMode returned OK
+    errors = fmu.errors()
+    assert len(errors) == 1 and f"parameter '{field}' = " in errors[0]
+    assert f"parameter '{field}' = " in fmu.error()
+    with pytest.raises(FMICallException) as info:
+        fmu.step(1e-3)
+    assert info.value.status == 2                   # fmi2Discard, not Fatal
+    assert "refusing to step" in fmu.errors()[-1]
+    assert fmu.fmu.getReal([fmu.vr["M2"]])[0] == 1.0e5     # the instance is alive
+
+
+def test_percent_in_a_message_is_escaped_for_printf_hosts(make):
+    """Hosts format the message as printf: a '%' from a parameter value must arrive as '%%'."""
+    fmu = make(dict(contact="50%s %d %n"), u=0.0)
+    assert b"'50%%s %%d %%n'" in fmu.raw[0]
+    assert "'50%s %d %n'" in fmu.errors()[0] and "'50%s %d %n'" in fmu.error()
+
+
+def test_rigid_params_ignore_the_tyre(make):
+    fmu = make(dict(tyre_k=-1.0, tyre_law="nonsense"), u=0.0)
+    assert fmu.error() == "" and fmu.errors() == []
+    fmu.step(1e-3)
+
+
+@pytest.mark.parametrize("h, t, words", [
+    (0.0, 0.0, ["step size 0.0"]),
+    (-1e-3, 0.0, ["step size -0.001"]),
+    (1e-3, 0.5, ["0.5", "0.001"]),            # wrong communication point: both times named
+])
+def test_bad_steps_are_discarded_with_both_values(make, h, t, words):
+    fmu = make(PARAMS, u=0.0)
+    fmu.step(1e-3)
+    with pytest.raises(FMICallException) as info:
+        fmu.fmu.doStep(t, h, noSetFMUStatePriorToCurrentPoint=False)
+    assert info.value.status == 2
+    assert all(w in fmu.errors()[-1] for w in words)
+    assert fmu.error() == ""                       # not sticky: the right step still works
+    fmu.step(1e-3)
+    assert fmu.errors()[1:] == []
+
+
+def test_bad_mode_input_is_an_error_not_a_crash(make):
+    fmu = make(PARAMS, u=0.0)
+    with pytest.raises(FMICallException) as info:
+        fmu.step(1e-3, mode=7)
+    assert info.value.status == 2 and "'mode' = 7" in fmu.error()
+
+
+def test_parameter_change_after_initialisation_is_ignored(make):
+    fmu = make(PARAMS, u=0.0)
+    fmu.set(M1=1.0)
+    assert fmu.get("M1")[0] == PARAMS["M1"]
+    assert any("fixed" in m for s, m in fmu.records if s == 1)
+
+
+# -- instances --------------------------------------------------------------------------------------
+def test_two_instances_are_independent(make):
+    light, heavy = dict(PARAMS, M2=2e4, k=2e4 * 144.0), PARAMS
+
+    def history(fmu):
+        return [o[0] for o in run(fmu, 0.0, 20, 1e-3)]
+
+    alone_light = history(make(light, u=0.0, ud=4e-2, name="a"))
+    alone_heavy = history(make(heavy, u=0.0, ud=4e-2, name="b"))
+    a, b = make(light, u=0.0, ud=4e-2, name="c"), make(heavy, u=0.0, ud=4e-2, name="d")
+    out_a, out_b = [], []
+    for i in range(20):
+        u, ud, udd = surface((i + 1) * 1e-3)
+        a.step(1e-3, u=u, ud=ud, udd=udd, mode=1)
+        b.step(1e-3, u=u, ud=ud, udd=udd, mode=1)
+        out_a.append(tuple(a.get(*OUTPUTS)))
+        out_b.append(tuple(b.get(*OUTPUTS)))
+    assert out_a == alone_light and out_b == alone_heavy and out_a != out_b
+
+
+def test_many_instantiate_free_cycles(unpacked):
+    values = set()
+    for i in range(200):
+        fmu = Vehicle_FMU(unpacked, f"cycle{i}")
+        fmu.init(dict(M2=1e5 + (i % 2)), u=0.0, ud=4e-2)
+        fmu.step(1e-3, u=1e-4, ud=4e-2)
+        values.add(float(fmu.get("y2")[0]))
+        fmu.close()
+    assert len(values) == 2
