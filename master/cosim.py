@@ -63,32 +63,57 @@ class _Snapshot:
                 pass
 
 
+class _Log:
+    """The one FMU logger of the process: fmpy's logger proxy holds a single, process-wide
+    callback (the last registered), so it is created once, never freed, and files each
+    message under its instance name."""
+
+    _instance = None
+
+    def __init__(self):
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.logging import addLoggerProxy
+
+        self.messages = {}
+        self._logger = fmi2CallbackLoggerTYPE(self._log)
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = self._logger
+        libc = ctypes.CDLL(None)
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
+        addLoggerProxy(ctypes.byref(self.callbacks))
+
+    def _log(self, component, instance, status, category, message):
+        name = instance.decode(errors="replace") if instance else ""
+        self.messages.setdefault(name, []).append((status, message.decode(errors="replace") if message else ""))
+
+    @classmethod
+    def get(cls):
+        if cls._instance is None:
+            cls._instance = cls()
+        return cls._instance
+
+
+_NAMES = iter(range(1, 1 << 62))
+
+
 class _Instance:
     """One FMU instance through fmpy's low-level API, variables addressed by name."""
 
-    def __init__(self, path, unzipdir, name, messages):
+    def __init__(self, path, unzipdir, name):
         from fmpy import read_model_description
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy.logging import addLoggerProxy
+        from fmpy.fmi2 import FMU2Slave
 
         md = read_model_description(path)
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.types = {v.name: v.type for v in md.modelVariables}
+        self.name = f"{name}#{next(_NAMES)}"        # unique: messages are filed by it
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-
-        def log(component, instance, status, category, message):
-            messages.append((name, status, message.decode(errors="replace") if message else ""))
-
-        self._logger = fmi2CallbackLoggerTYPE(log)
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = self._logger
-        libc = ctypes.CDLL(None)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
-        addLoggerProxy(ctypes.byref(self._callbacks))
-        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        log = _Log.get()
+        self.messages = log.messages.setdefault(self.name, [])
+        self.fmu.instantiate(callbacks=log.callbacks, loggingOn=True)
         self.alive = True
         self.current = None
 
@@ -126,8 +151,15 @@ class _Instance:
             self.current = snap
 
     def step(self, t, h):
+        from fmpy.fmi1 import FMICallException
+
         self.current = None   # no snapshot describes the FMU any more
-        self.fmu.doStep(t, h, noSetFMUStatePriorToCurrentPoint=False)
+        try:
+            self.fmu.doStep(t, h, noSetFMUStatePriorToCurrentPoint=False)
+        except FMICallException as exc:
+            said = self.messages[-1][1] if self.messages else "no message"
+            raise CouplingError(f"{self.name.split('#')[0]} refused the step from t = {t:.9g} s "
+                                f"(h = {h:.3g} s, status {exc.status}): {said}") from None
 
     def close(self):
         if self.alive:
@@ -137,6 +169,7 @@ class _Instance:
                 self.fmu.terminate()
             finally:
                 self.fmu.freeInstance()
+                _Log.get().messages.pop(self.name, None)
 
 
 @dataclass
@@ -237,18 +270,17 @@ class CosimSystem:
         self.weight, self.t_enter, self.t_leave, self.tyre = ref.weight, ref.t_enter, ref.t_leave, ref.tyre
         self.h_macro = scenario.crossing_time / scenario.steps
         self.stats = CouplingStats(scheme if scheme != "implicit" else f"implicit/{self.acceleration.name}")
-        self.messages = []
         N = self.fleet.n
         self.n_modal = max(50, scenario.n_modes)
         paths = ensure_fmus(N, fmu_dir, self.n_modal)
         self._dirs = [extract(str(paths["VbiBridge"])), extract(str(paths["VbiVehicle"]))]
         self._fmus = []
         try:
-            self.b = _Instance(str(paths["VbiBridge"]), self._dirs[0], "bridge", self.messages)
+            self.b = _Instance(str(paths["VbiBridge"]), self._dirs[0], "bridge")
             self._fmus.append(self.b)
             self.v = []
             for s in range(N):
-                inst = _Instance(str(paths["VbiVehicle"]), self._dirs[1], f"vehicle{s}", self.messages)
+                inst = _Instance(str(paths["VbiVehicle"]), self._dirs[1], f"vehicle{s}")
                 self._fmus.append(inst)
                 self.v.append(inst)
             self._initialize(scenario)
@@ -273,7 +305,7 @@ class CosimSystem:
                     **{f"F_{i + 1}": 0.0 for i in range(self.fleet.n)}})
         for inst in self._fmus:
             inst.fmu.exitInitializationMode()
-        problems = [f"{inst.fmu.instanceName}: {inst.error()}" for inst in self._fmus if inst.error()]
+        problems = [f"{inst.name.split('#')[0]}: {inst.error()}" for inst in self._fmus if inst.error()]
         if problems:
             raise ParameterError("fmu parameters", problems, "rejected by the FMUs")
         n_mon, n = len(self.scenario.monitors), self.scenario.n_modes

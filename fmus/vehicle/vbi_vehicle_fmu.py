@@ -16,7 +16,6 @@ import math
 import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
-from pythonfmu.enums import Fmi2Status
 
 from vbi_vehicle.errors import ParameterError, check_finite, check_nonnegative, check_positive
 from vbi_vehicle.fmu_support import SlaveSupport
@@ -104,12 +103,6 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
                        description=f"{text} [{unit}]" if unit else text, **extra)
             # parameters: a change after initialisation is refused with a warning
             (self.register_parameter if causality is PARAM else self.register_variable)(var)
-
-    def log(self, msg, status=Fmi2Status.ok, category=None, debug=None):
-        """pythonfmu 0.7.0 hands the message to the host's logger as its printf format (fmpy's
-        logger proxy, like most C hosts, formats it): a '%' from a parameter value would read
-        garbage arguments.  So every '%' is sent as '%%'."""
-        super().log(str(msg).replace("%", "%%"), status, category, debug)
 
     # -- initialisation: derive everything, static equilibrium on the surface -------------
     def setup(self):

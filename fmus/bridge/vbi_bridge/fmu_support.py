@@ -65,6 +65,13 @@ class SlaveSupport:
     # objects built in setup() that never change afterwards: shared, not copied, by rollback
     SHARED_STATE = frozenset()
 
+    def log(self, msg, status=None, category=None, debug=None):
+        """pythonfmu 0.7.0 hands the message to the host's logger as its printf format
+        (fmpy's logger proxy, like most C hosts, formats it): a '%' from a parameter value
+        would read garbage arguments, so every '%' is sent as '%%'."""
+        from pythonfmu.enums import Fmi2Status
+        super().log(str(msg).replace("%", "%%"), Fmi2Status.ok if status is None else status, category, debug)
+
     # -- rollback ------------------------------------------------------------------------
     def _get_fmu_state(self):
         return {k: (v if k in self.SHARED_STATE else _copy(v))
