@@ -44,6 +44,8 @@ class CosimState(State):
     snapshots: tuple = ()
     w: np.ndarray = None
     M: np.ndarray = None
+    F_rate: np.ndarray = None   # dF/dt over the last step (N/s): the predictor of the next
+    clocks: tuple = ()          # time of each vehicle FMU: one off the bridge is not stepped
 
 
 class _Snapshot:
@@ -288,6 +290,7 @@ class CosimSystem:
             self.close()
             raise
         self._idx = np.arange(1, N + 1)
+        self._acc_key = None
 
     # -- set-up ------------------------------------------------------------------------
     def _initialize(self, scenario):
@@ -366,7 +369,7 @@ class CosimSystem:
         zN, zn = np.zeros(N), np.zeros(n)
         n_mon = len(self.scenario.monitors)
         return CosimState(t0, zn, zn, zn, *(zN,) * 9, np.full(N, AHEAD), (None,) * N,
-                          snapshots=tuple(inst.snapshot() for inst in self._fmus),
+                          snapshots=tuple(inst.snapshot() for inst in self._fmus), clocks=(t0,) * N,
                           w=np.zeros(n_mon), M=np.zeros(n_mon))
 
     def enter_and_leave(self, state, tol):
@@ -395,6 +398,8 @@ class CosimSystem:
         unknown = np.flatnonzero((mode == CONTACT) | (mode == TYRE))
         F = np.zeros(N)
         F[unknown] = state.F[unknown]
+        if state.F_rate is not None and h > EPS_STEP * self.h_macro * 1.5:
+            F[unknown] += state.F_rate[unknown] * h      # linear extrapolation as the first guess
         for s in np.flatnonzero(mode == IMPACT):
             F[s] = state.pulses[s](t1)
         x0 = self.positions(t0)
@@ -403,19 +408,29 @@ class CosimSystem:
                **{f"a_{i}": a0 for i in self._idx}}
         fmu_mode = [FMU_MODE[int(m)] for m in mode]
 
+        # vehicles off the bridge do not act on it: not stepped (one ahead rests on a flat
+        # road, so a late catch-up step is exact; one gone is left behind)
+        stepped = on | (mode == IMPACT)
+        clocks = list(state.clocks)
+
         def one_pass(F_in, restore):
             if restore:
                 self.stats.rollbacks += 1
-            for inst, snap in zip(self._fmus, state.snapshots):
-                inst.restore(snap)
+            self.b.restore(state.snapshots[0])
+            for s in np.flatnonzero(stepped):
+                self.v[s].restore(state.snapshots[1 + s])
+                if clocks[s] < t0 - 1e-12 * max(1.0, t0):       # catch up on the flat approach
+                    self.v[s].set({"u": 0.0, "ud": 0.0, "udd": 0.0, "mode": 1, "P": 0.0})
+                    self.v[s].step(clocks[s], t0 - clocks[s])
             self.b.set({**kin, **{f"F_{i}": F_in[i - 1] for i in self._idx}})
             self.b.step(t0, h)
             deck = self.b.get([f"{q}_{i}" for q in ("u", "ud", "udd") for i in self._idx]).reshape(3, N)
             deck[:, ~on] = 0.0        # off the bridge: a flat, rigid road
             if self.scheme == "jacobi":   # the vehicles see the deck of the step's start
                 deck = np.vstack([state.u, state.ud, state.y1dd * 0.0]) * on
-            pc = np.empty(N)
-            for s, inst in enumerate(self.v):
+            pc = np.zeros(N)
+            for s in np.flatnonzero(stepped):
+                inst = self.v[s]
                 inst.set({"u": deck[0, s], "ud": deck[1, s], "udd": deck[2, s], "mode": fmu_mode[s],
                           "P": F_in[s] if mode[s] == IMPACT else 0.0})
                 inst.step(t0, h)
@@ -426,6 +441,9 @@ class CosimSystem:
         iterations, residual = 1, 0.0
         if self.scheme == "implicit" and len(unknown):
             acc = self.acceleration
+            if self._acc_key != tuple(unknown):    # other wheels on the deck: old windows do not fit
+                acc.reset()
+                self._acc_key = tuple(unknown)
             acc.new_window()
             scale = float(self.weight.max())
             while True:
@@ -446,13 +464,18 @@ class CosimSystem:
         if h > EPS_STEP * self.h_macro * 1.5:
             self.stats.iterations.append(iterations)
             self.stats.residuals.append(residual)
-        return self._read(state, t1, F, deck, mode)
+        return self._read(state, t1, F, deck, mode, stepped)
 
-    def _read(self, state, t1, F, deck, mode):
-        """The accepted step: snapshots and outputs."""
-        N = self.fleet.n
-        snaps = tuple(inst.snapshot() for inst in self._fmus)
-        vals = np.array([inst.get(["y1", "y1d", "y1dd", "y2", "y2d", "y2dd"]) for inst in self.v]).T
+    def _read(self, state, t1, F, deck, mode, stepped):
+        """The accepted step: snapshots and outputs (vehicles not stepped keep theirs)."""
+        snaps = [self.b.snapshot()] + list(state.snapshots[1:])
+        clocks = list(state.clocks)
+        vals = np.array([state.y1, state.y1d, state.y1dd, state.y2, state.y2d, state.y2dd])
+        for s in np.flatnonzero(stepped):
+            snaps[1 + s] = self.v[s].snapshot()
+            clocks[s] = t1
+            vals[:, s] = self.v[s].get(["y1", "y1d", "y1dd", "y2", "y2d", "y2dd"])
+        snaps = tuple(snaps)
         mon = self.b.get(self._mon_names)
         n_mon, n = len(self.scenario.monitors), self.scenario.n_modes
         q, qd = mon[2 * n_mon:2 * n_mon + n], mon[2 * n_mon + n:]
@@ -460,7 +483,9 @@ class CosimSystem:
         u = np.where(on, deck[0], 0.0)
         ud = np.where(on, deck[1], 0.0)
         F_out = np.where(on, F, 0.0)
-        return replace(state, t=t1, y1=vals[0], y1d=vals[1], y1dd=vals[2], y2=vals[3], y2d=vals[4],
+        h = t1 - state.t
+        rate = (F_out - state.F) / h if h > EPS_STEP * self.h_macro * 1.5 else state.F_rate
+        return replace(state, t=t1, F_rate=rate, clocks=tuple(clocks), y1=vals[0], y1d=vals[1], y1dd=vals[2], y2=vals[3], y2d=vals[4],
                        y2dd=vals[5], u=u, ud=ud, F=F_out, snapshots=snaps, w=mon[:n_mon], M=mon[n_mon:2 * n_mon],
                        q=q, qd=qd)
 

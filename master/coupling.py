@@ -33,6 +33,9 @@ class Aitken:
         self._prev_r = None
         self._omega = self.omega0
 
+    def reset(self):
+        self.new_window()
+
     def next(self, x, hx):
         r = hx - x
         if self._prev_r is not None:
@@ -53,6 +56,11 @@ class IQNILS:
     def __init__(self, omega0: float = 0.5, reuse: int = 4, filter: float = 1e-3):
         self.omega0, self.filter = omega0, filter
         self._windows = deque(maxlen=max(reuse, 0) + 1)
+        self._prev = None
+
+    def reset(self):
+        """Forget past windows (the interface's unknowns changed)."""
+        self._windows.clear()
         self._prev = None
 
     def new_window(self):

@@ -49,7 +49,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
                    "outputs the deck surface under each axle (eqs. 2-4) and monitor deflections/moments")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.2, step_size=0.001)
     # built in setup(), never mutated afterwards: rollback shares them instead of copying
-    SHARED_STATE = frozenset({"_bridge"})
+    SHARED_STATE = frozenset({"_bridge", "_slices"})
 
     def __init__(self, axles=1, monitors=8, modal=50, **kwargs):
         super().__init__(**kwargs)
@@ -113,27 +113,36 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
                                      ("F", "N", "upward force of the deck on the wheel at the end of the step")):
                 setattr(self, f"{name}_{i}", 0.0)
                 reg(Real(f"{name}_{i}", causality=INPUT, variability=CONT, description=f"axle {i}: {what} ({unit})"))
+        # Real outputs live in one array (rollback copies one array, not hundreds of
+        # attributes); each variable reads its entry through a getter.
+        groups = [(name, self.n_axles, f"axle {{}}: {what} ({unit}); 0 off the bridge")
+                  for name, unit, what in (("u", "m", "deck surface w + r under the axle (eq. 2)"),
+                                           ("ud", "m/s", "its total rate (eq. 3)"),
+                                           ("udd", "m/s2", "its total acceleration (eq. 4)"),
+                                           ("mobility", "1/kg", "sum of Phi_j(x)^2 / m_j under the axle"))]
+        groups += [(name, self.n_slots, f"monitor {{}}: {what} ({unit})")
+                   for name, unit, what in (("w", "m", "upward deflection"), ("M", "N m", "sagging moment EI w''"),
+                                            ("monitor_x", "m", "position (0: slot unused)"))]
+        groups += [(name, self.n_modal, f"mode {{}}: {what} ({unit}); 0 beyond n_modes")
+                   for name, unit, what in (("q", "m", "modal co-ordinate"), ("qd", "m/s", "modal velocity"))]
+        self._slices, start = {}, 0
+        for name, count, _ in groups:
+            self._slices[name] = slice(start, start + count)
+            start += count
+        self._out = np.zeros(start)
         for i in range(1, self.n_axles + 1):
-            for name, unit, what in (("u", "m", "deck surface w + r under the axle (eq. 2)"),
-                                     ("ud", "m/s", "its total rate (eq. 3)"),
-                                     ("udd", "m/s2", "its total acceleration (eq. 4)"),
-                                     ("mobility", "1/kg", "sum of Phi_j(x)^2 / m_j under the axle")):
-                setattr(self, f"{name}_{i}", 0.0)
-                reg(Real(f"{name}_{i}", causality=OUTPUT, variability=CONT, initial=EXACT,
-                         description=f"axle {i}: {what} ({unit}); 0 off the bridge"))
-        for k in range(1, self.n_slots + 1):
-            for name, unit, what in (("w", "m", "upward deflection"), ("M", "N m", "sagging moment EI w''"),
-                                     ("monitor_x", "m", "position (0: slot unused)")):
-                setattr(self, f"{name}_{k}", 0.0)
-                reg(Real(f"{name}_{k}", causality=OUTPUT, variability=CONT, initial=EXACT,
-                         description=f"monitor {k}: {what} ({unit})"))
-        for j in range(1, self.n_modal + 1):
-            for name, unit, what in (("q", "m", "modal co-ordinate"), ("qd", "m/s", "modal velocity")):
-                setattr(self, f"{name}_{j}", 0.0)
-                reg(Real(f"{name}_{j}", causality=OUTPUT, variability=CONT, initial=EXACT,
-                         description=f"mode {j}: {what} ({unit}); 0 beyond n_modes"))
+            for name, count, text in groups[:4]:
+                self._register_output(name, i, text)
+        for name, count, text in groups[4:]:
+            for k in range(1, count + 1):
+                self._register_output(name, k, text)
         reg(String("error", causality=OUTPUT, variability=DISC, initial=EXACT,
                    description="'' or the message that stopped the FMU"))
+
+    def _register_output(self, name, k, text):
+        index = self._slices[name].start + k - 1
+        self.register_variable(Real(f"{name}_{k}", causality=OUTPUT, variability=CONT, initial=EXACT,
+                                    description=text.format(k), getter=lambda: float(self._out[index])))
 
     # -- SlaveSupport hooks ------------------------------------------------------------
     def setup(self):
@@ -148,7 +157,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         self._qdd = bridge.equilibrium_acceleration(self._q, self._qd, x[on], F[on])
         self._F_prev = F
         for k, xm in enumerate(slots, start=1):
-            setattr(self, f"monitor_x_{k}", float(xm))
+            self._out[self._slices["monitor_x"].start + k - 1] = float(xm)
         self._publish(x, v, a)
 
     def advance(self, t, h):
@@ -238,20 +247,14 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         bridge, q, qd, qdd = self._bridge, self._q, self._qd, self._qdd
         # the step ending at the far end puts x at L to rounding: same slack as a Profile's
         on = self._on_deck(x, 1e-9 * self._length)
-        u, ud, udd, mob = (np.zeros(self.n_axles) for _ in range(4))
+        out, sl = self._out, self._slices
+        for name in ("u", "ud", "udd", "mobility"):
+            out[sl[name]] = 0.0
         if on.any():
-            u[on], ud[on], udd[on] = bridge.surface(q, qd, qdd, x[on], v[on], a[on])
-            mob[on] = bridge.mobility(x[on])
-        for i in range(self.n_axles):
-            j = i + 1
-            setattr(self, f"u_{j}", float(u[i]))
-            setattr(self, f"ud_{j}", float(ud[i]))
-            setattr(self, f"udd_{j}", float(udd[i]))
-            setattr(self, f"mobility_{j}", float(mob[i]))
-        for j in range(min(self.n_modal, bridge.n)):
-            setattr(self, f"q_{j + 1}", float(q[j]))
-            setattr(self, f"qd_{j + 1}", float(qd[j]))
+            (out[sl["u"]][on], out[sl["ud"]][on], out[sl["udd"]][on]) = bridge.surface(q, qd, qdd, x[on], v[on], a[on])
+            out[sl["mobility"]][on] = bridge.mobility(x[on])
+        m = min(self.n_modal, bridge.n)
+        out[sl["q"]][:m], out[sl["qd"]][:m] = q[:m], qd[:m]
         w, M = bridge.monitor(q)
-        for k in range(len(self._slot_x)):
-            setattr(self, f"w_{k + 1}", float(w[k]))
-            setattr(self, f"M_{k + 1}", float(M[k]))
+        n_mon = len(self._slot_x)
+        out[sl["w"]][:n_mon], out[sl["M"]][:n_mon] = w, M
