@@ -13,7 +13,7 @@ from master.errors import PARAMETER_ERRORS
 
 __all__ = ["main"]
 
-SOLVERS = ("monolithic",)
+SOLVERS = ("cosim", "monolithic")
 
 
 class UsageError(Exception):
@@ -73,7 +73,16 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--theta", type=_number, default=None, help="Wilson's theta (default 1.4)")
     run.add_argument("--kappa", type=_number, default=None, help="vehicle/bridge mass ratio (default 0.5)")
     run.add_argument("--free-time", type=_number, default=None, help="free vibration after the exit (s)")
-    run.add_argument("--solver", choices=SOLVERS, default="monolithic")
+    run.add_argument("--solver", choices=SOLVERS, default="cosim",
+                     help="cosim (the FMUs through the master, default) or monolithic (the direct solver)")
+    run.add_argument("--macro-step", type=_number, default=None, metavar="S",
+                     help="macro (time) step in seconds, instead of --steps (rounded down to fit the crossing)")
+    run.add_argument("--scheme", choices=("implicit", "gauss-seidel", "jacobi"), default="implicit",
+                     help="co-simulation coupling (default implicit; explicit ones need compliant contact)")
+    run.add_argument("--acceleration", choices=("iqn-ils", "aitken"), default="iqn-ils",
+                     help="implicit coupling's fixed-point acceleration (default iqn-ils)")
+    run.add_argument("--coupling-tol", type=_number, default=1e-10, metavar="TOL",
+                     help="implicit coupling tolerance on the contact forces, relative to the axle load")
     run.add_argument("--csv", default=None, metavar="PATH", help="write the histories as CSV")
     run.add_argument("--json", action="store_true", help="print the result summary as JSON")
     return parser
@@ -108,6 +117,7 @@ def cmd_modes(args):
 
 
 def cmd_run(args):
+    from master.cosim import solve_cosim
     from master.monolithic import SolverError, solve
     from master.scenario import preset
 
@@ -116,8 +126,17 @@ def cmd_run(args):
                                        integrator=args.integrator, theta=args.theta,
                                        free_time=args.free_time).items() if v is not None}
     scenario = preset(args.preset, **kw, **solver_kw)
+    if args.macro_step is not None:
+        if args.steps is not None:
+            raise UsageError("give --steps or --macro-step, not both")
+        if args.macro_step <= 0:
+            raise UsageError(f"argument --macro-step: must be > 0, got {args.macro_step}")
+        scenario = scenario.with_(steps=max(1, math.ceil(scenario.crossing_time / args.macro_step - 1e-9)))
     try:
-        result = solve(scenario)
+        if args.solver == "cosim":
+            result = solve_cosim(scenario, scheme=args.scheme, acceleration=args.acceleration, tol=args.coupling_tol)
+        else:
+            result = solve(scenario)
     except SolverError as exc:
         if args.csv and exc.partial is not None:
             exc.partial.write_csv(args.csv)

@@ -30,6 +30,7 @@ __all__ = ["CosimSystem", "CosimState", "CouplingError", "SCHEMES"]
 
 SCHEMES = ("implicit", "gauss-seidel", "jacobi")
 EPS_STEP = 1e-7          # an 'instant' (equilibrate) is a macro step of this fraction
+BLOW_UP = 1e3            # contact forces beyond this many axle loads: the coupling diverged
 FMU_MODE = {AHEAD: 1, CONTACT: 1, GONE: 1, TYRE: 1, FLIGHT: 2, IMPACT: 3}
 
 
@@ -46,6 +47,7 @@ class CosimState(State):
     M: np.ndarray = None
     F_rate: np.ndarray = None   # dF/dt over the last step (N/s): the predictor of the next
     clocks: tuple = ()          # time of each vehicle FMU: one off the bridge is not stepped
+    udd: np.ndarray = None      # deck acceleration under each wheel (eq. 4), m/s^2
 
 
 class _Snapshot:
@@ -369,7 +371,7 @@ class CosimSystem:
         zN, zn = np.zeros(N), np.zeros(n)
         n_mon = len(self.scenario.monitors)
         return CosimState(t0, zn, zn, zn, *(zN,) * 9, np.full(N, AHEAD), (None,) * N,
-                          snapshots=tuple(inst.snapshot() for inst in self._fmus), clocks=(t0,) * N,
+                          snapshots=tuple(inst.snapshot() for inst in self._fmus), clocks=(t0,) * N, udd=zN,
                           w=np.zeros(n_mon), M=np.zeros(n_mon))
 
     def enter_and_leave(self, state, tol):
@@ -426,16 +428,24 @@ class CosimSystem:
             self.b.step(t0, h)
             deck = self.b.get([f"{q}_{i}" for q in ("u", "ud", "udd") for i in self._idx]).reshape(3, N)
             deck[:, ~on] = 0.0        # off the bridge: a flat, rigid road
-            if self.scheme == "jacobi":   # the vehicles see the deck of the step's start
-                deck = np.vstack([state.u, state.ud, state.y1dd * 0.0]) * on
+            # Jacobi: the vehicles see the deck of the step's start, not this step's
+            seen = np.vstack([state.u, state.ud, state.udd]) * on if self.scheme == "jacobi" else deck
             pc = np.zeros(N)
             for s in np.flatnonzero(stepped):
                 inst = self.v[s]
-                inst.set({"u": deck[0, s], "ud": deck[1, s], "udd": deck[2, s], "mode": fmu_mode[s],
+                inst.set({"u": seen[0, s], "ud": seen[1, s], "udd": seen[2, s], "mode": fmu_mode[s],
                           "P": F_in[s] if mode[s] == IMPACT else 0.0})
                 inst.step(t0, h)
                 pc[s] = inst.get(["p_c"])[0]
             return deck, pc
+
+        def check(pc):   # a blow-up (an explicit scheme on rigid contact) stops here, named
+            worst = float(np.max(np.abs(pc[unknown]))) if len(unknown) else 0.0
+            if not np.isfinite(worst) or worst > BLOW_UP * float(self.weight.max()):
+                raise CouplingError(f"at t = {t0:.9g} s the contact forces diverged (|p_c| = {worst:.3g} N, "
+                                    f"{worst / self.weight.max():.3g} x the axle load) with the "
+                                    f"{self.scheme} scheme")
+            return pc
 
         deck, pc = one_pass(F, restore=False)
         iterations, residual = 1, 0.0
@@ -461,6 +471,7 @@ class CosimSystem:
         elif len(unknown):
             F = F.copy()
             F[unknown] = pc[unknown]
+        check(pc)
         if h > EPS_STEP * self.h_macro * 1.5:
             self.stats.iterations.append(iterations)
             self.stats.residuals.append(residual)
@@ -480,12 +491,11 @@ class CosimSystem:
         n_mon, n = len(self.scenario.monitors), self.scenario.n_modes
         q, qd = mon[2 * n_mon:2 * n_mon + n], mon[2 * n_mon + n:]
         on = (mode != AHEAD) & (mode != GONE)
-        u = np.where(on, deck[0], 0.0)
-        ud = np.where(on, deck[1], 0.0)
+        u, ud, udd = (np.where(on, row, 0.0) for row in deck)
         F_out = np.where(on, F, 0.0)
         h = t1 - state.t
         rate = (F_out - state.F) / h if h > EPS_STEP * self.h_macro * 1.5 else state.F_rate
-        return replace(state, t=t1, F_rate=rate, clocks=tuple(clocks), y1=vals[0], y1d=vals[1], y1dd=vals[2], y2=vals[3], y2d=vals[4],
+        return replace(state, t=t1, F_rate=rate, clocks=tuple(clocks), udd=udd, y1=vals[0], y1d=vals[1], y1dd=vals[2], y2=vals[3], y2d=vals[4],
                        y2dd=vals[5], u=u, ud=ud, F=F_out, snapshots=snaps, w=mon[:n_mon], M=mon[n_mon:2 * n_mon],
                        q=q, qd=qd)
 

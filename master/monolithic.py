@@ -26,7 +26,7 @@ class SolverError(RuntimeError):
     """The solver could not go on; ``partial`` holds the Result up to ``t``."""
 
     def __init__(self, message, t, partial=None):
-        super().__init__(f"at t = {t:.9g} s: {message}")
+        super().__init__(message if message.startswith("at t =") else f"at t = {t:.9g} s: {message}")
         self.t, self.partial = t, partial
 
 
@@ -41,7 +41,8 @@ def solve(scenario, *, progress=None, system=None) -> Result:
     try:
         runner.run(progress)
     except (FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:  # CouplingError too
-        partial = runner.recorder.result(scenario, runner.n_steps, time.perf_counter() - start)
+        partial = (runner.recorder.result(scenario, runner.n_steps, time.perf_counter() - start)
+                   if runner.recorder.rows else None)
         raise SolverError(str(exc), runner.state.t, partial) from exc
     return runner.recorder.result(scenario, runner.n_steps, time.perf_counter() - start)
 
