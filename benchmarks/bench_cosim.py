@@ -14,13 +14,13 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_monolithic import large_case  # noqa: E402
 
-from master.cosim import solve_cosim  # noqa: E402
+from master.cosim import ensure_fmus, solve_cosim  # noqa: E402
 from master.monolithic import solve  # noqa: E402
 from master.scenario import paper_scenario  # noqa: E402
 
 
 def compare(name, scenario):
-    solve_cosim(scenario.with_(steps=5))  # builds the FMUs once, outside the timing
+    ensure_fmus(len(scenario.vehicles), modal=max(50, scenario.n_modes))  # built outside the timing
     t0 = time.perf_counter()
     mono = solve(scenario)
     t1 = time.perf_counter()
