@@ -52,6 +52,10 @@ def build_parser() -> argparse.ArgumentParser:
                      "(Cheng, Au, Cheung & Zheng 1999).")
     parser.add_argument("--out", default="results", help="output folder of the reproduction (default results/)")
     parser.add_argument("--workers", type=_positive_int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--solver", dest="repro_solver", choices=SOLVERS, default="cosim",
+                        help="the reproduction's solver: cosim (through the FMUs, default) or monolithic")
+    parser.add_argument("--quick", action="store_true",
+                        help="reproduction on a coarse alpha grid (a smoke test, not the paper's figures)")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
 
     modes = sub.add_parser("modes", help="natural frequencies of a continuous beam (dynamic stiffness method)")
@@ -63,8 +67,11 @@ def build_parser() -> argparse.ArgumentParser:
     modes.add_argument("-n", type=_positive_int, default=6, help="number of frequencies (default 6)")
     modes.add_argument("--json", action="store_true", help="print JSON")
 
-    run = sub.add_parser("run", help="simulate one crossing")
-    run.add_argument("--preset", choices=PRESETS, default="paper-rough")
+    run = sub.add_parser("run", help="simulate one crossing: a preset or a scenario file")
+    run.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO.toml",
+                     help="scenario file (see examples/ and master/scenario_file.py); flags given here "
+                     "override its [solver] settings")
+    run.add_argument("--preset", choices=PRESETS, default=None, help="a preset (default paper-rough)")
     run.add_argument("--alpha", type=_number, default=None, help="speed ratio v pi/(omega_1 l) (default 0.5)")
     run.add_argument("--recontact", choices=RECONTACT, default=None, help="re-contact treatment (default impact)")
     run.add_argument("--modes", type=_positive_int, default=None, help="bridge modes (default 8)")
@@ -73,18 +80,26 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--theta", type=_number, default=None, help="Wilson's theta (default 1.4)")
     run.add_argument("--kappa", type=_number, default=None, help="vehicle/bridge mass ratio (default 0.5)")
     run.add_argument("--free-time", type=_number, default=None, help="free vibration after the exit (s)")
-    run.add_argument("--solver", choices=SOLVERS, default="cosim",
+    run.add_argument("--solver", choices=SOLVERS, default=None,
                      help="cosim (the FMUs through the master, default) or monolithic (the direct solver)")
     run.add_argument("--macro-step", type=_number, default=None, metavar="S",
                      help="macro (time) step in seconds, instead of --steps (rounded down to fit the crossing)")
-    run.add_argument("--scheme", choices=("implicit", "gauss-seidel", "jacobi"), default="implicit",
+    run.add_argument("--scheme", choices=("implicit", "gauss-seidel", "jacobi"), default=None,
                      help="co-simulation coupling (default implicit; explicit ones need compliant contact)")
-    run.add_argument("--acceleration", choices=("iqn-ils", "aitken"), default="iqn-ils",
+    run.add_argument("--acceleration", choices=("iqn-ils", "aitken"), default=None,
                      help="implicit coupling's fixed-point acceleration (default iqn-ils)")
-    run.add_argument("--coupling-tol", type=_number, default=1e-10, metavar="TOL",
-                     help="implicit coupling tolerance on the contact forces, relative to the axle load")
+    run.add_argument("--coupling-tol", type=_number, default=None, metavar="TOL",
+                     help="implicit coupling tolerance on the contact forces, relative to the axle load "
+                     "(default 1e-10)")
     run.add_argument("--csv", default=None, metavar="PATH", help="write the histories as CSV")
     run.add_argument("--json", action="store_true", help="print the result summary as JSON")
+
+    plot = sub.add_parser("plot", help="redraw the figures from the files a reproduction wrote")
+    plot.add_argument("result_dir", metavar="RESULT_DIR", help="folder with summary.json and the fig*.csv files")
+    plot.add_argument("--dest", default=None, metavar="DIR", help="write the figures here (default RESULT_DIR)")
+
+    from master.sweep import add_sweep_parser
+    add_sweep_parser(sub)
     return parser
 
 
@@ -117,15 +132,26 @@ def cmd_modes(args):
 
 
 def cmd_run(args):
-    from master.cosim import solve_cosim
-    from master.monolithic import SolverError, solve
+    from master.monolithic import SolverError
     from master.scenario import preset
+    from master.scenario_file import SOLVER_DEFAULTS, load_scenario, solve_scenario
 
     kw = {k: v for k, v in dict(alpha=args.alpha, kappa=args.kappa).items() if v is not None}
     solver_kw = {k: v for k, v in dict(recontact=args.recontact, n_modes=args.modes, steps=args.steps,
                                        integrator=args.integrator, theta=args.theta,
                                        free_time=args.free_time).items() if v is not None}
-    scenario = preset(args.preset, **kw, **solver_kw)
+    if args.scenario is not None:
+        if args.preset is not None:
+            raise UsageError("give a SCENARIO.toml or --preset, not both")
+        if kw:
+            raise UsageError(f"--{next(iter(kw))} applies to --preset only; set it in the scenario file")
+        scenario, options = load_scenario(args.scenario)
+        scenario = scenario.with_(**solver_kw)
+    else:
+        scenario, options = preset(args.preset or "paper-rough", **kw, **solver_kw), dict(SOLVER_DEFAULTS)
+    flags = dict(solver=args.solver, scheme=args.scheme, acceleration=args.acceleration,
+                 coupling_tol=args.coupling_tol)
+    options.update({k: v for k, v in flags.items() if v is not None})
     if args.macro_step is not None:
         if args.steps is not None:
             raise UsageError("give --steps or --macro-step, not both")
@@ -133,10 +159,7 @@ def cmd_run(args):
             raise UsageError(f"argument --macro-step: must be > 0, got {args.macro_step}")
         scenario = scenario.with_(steps=max(1, math.ceil(scenario.crossing_time / args.macro_step - 1e-9)))
     try:
-        if args.solver == "cosim":
-            result = solve_cosim(scenario, scheme=args.scheme, acceleration=args.acceleration, tol=args.coupling_tol)
-        else:
-            result = solve(scenario)
+        result = solve_scenario(scenario, options)
     except SolverError as exc:
         if args.csv and exc.partial is not None:
             exc.partial.write_csv(args.csv)
@@ -146,12 +169,13 @@ def cmd_run(args):
     if args.csv:
         result.write_csv(args.csv)
     summary = result.summary()
-    summary["solver"] = args.solver
+    summary["solver"] = options["solver"]
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"{scenario.name}: alpha = {scenario.meta['alpha']:g}, recontact = {scenario.recontact}, "
-              f"{scenario.n_modes} modes, {scenario.steps} steps ({scenario.integrator})")
+        alpha = f"alpha = {scenario.meta['alpha']:g}, " if "alpha" in scenario.meta else ""
+        print(f"{scenario.name}: {alpha}{len(scenario.vehicles)} vehicle(s), recontact = {scenario.recontact}, "
+              f"{scenario.n_modes} modes, {scenario.steps} steps ({scenario.integrator}, {options['solver']})")
         print(f"  D_d = {result.Dd:.4f}   D_m = {result.Dm:.4f}   min p_c/W = {result.min_contact_force_ratio:.4f}")
         for sep in result.separations:
             print(f"  separation x/l = {sep['xi_start']:.4f} .. {sep['xi_end']:.4f}")
@@ -164,10 +188,20 @@ def cmd_run(args):
 def cmd_reproduce(args):
     from master.reproduce import print_table, reproduce
 
-    print(f"Reproducing Cheng et al. (1999), section 3, into {args.out}/ ...", file=sys.stderr)
-    summary = reproduce(args.out, workers=args.workers)
+    print(f"Reproducing Cheng et al. (1999), section 3, with the {args.repro_solver} solver, into {args.out}/ ...",
+          file=sys.stderr)
+    summary = reproduce(args.out, workers=args.workers, quick=args.quick, solver=args.repro_solver)
     print_table(summary)
     print(f"\nwrote {len(summary['files'])} files into {args.out}/")
+    return 0
+
+
+def cmd_plot(args):
+    from master.figures import draw_all, read_results
+
+    files = draw_all(args.dest or args.result_dir, read_results(args.result_dir))
+    for path in files:
+        print(path)
     return 0
 
 
@@ -177,7 +211,10 @@ def main(argv=None) -> int:
         args = parser.parse_args(sys.argv[1:] if argv is None else argv)
         if args.command is None:
             return cmd_reproduce(args)
-        return {"modes": cmd_modes, "run": cmd_run}[args.command](args)
+        if args.command == "sweep":
+            from master.sweep import cmd_sweep
+            return cmd_sweep(args)
+        return {"modes": cmd_modes, "run": cmd_run, "plot": cmd_plot}[args.command](args)
     except (UsageError, *PARAMETER_ERRORS) as exc:
         print(f"vbi-cosim: error: {exc}", file=sys.stderr)
         return 2

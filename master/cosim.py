@@ -68,17 +68,17 @@ class _Snapshot:
 
 
 class _Log:
-    """The one FMU logger of the process: fmpy's logger proxy holds a single, process-wide
-    callback (the last registered), so it is created once, never freed, and files each
-    message under its instance name."""
+    """The master's FMU logger: created once, never freed (the FMUs keep its pointer), files
+    each message under its instance name.  It does not go through fmpy's logger proxy, which
+    holds one process-wide callback (the last registered) and would steal or lose other
+    hosts' messages in the same process; the slaves send '%' as '%%', so the message is the
+    text itself once '%%' is folded back."""
 
     _instance = None
 
     def __init__(self):
         from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                                fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy.logging import addLoggerProxy
-
         self.messages = {}
         self._logger = fmi2CallbackLoggerTYPE(self._log)
         self.callbacks = fmi2CallbackFunctions()
@@ -86,11 +86,11 @@ class _Log:
         libc = ctypes.CDLL(None)
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
-        addLoggerProxy(ctypes.byref(self.callbacks))
 
     def _log(self, component, instance, status, category, message):
         name = instance.decode(errors="replace") if instance else ""
-        self.messages.setdefault(name, []).append((status, message.decode(errors="replace") if message else ""))
+        text = message.decode(errors="replace").replace("%%", "%") if message else ""
+        self.messages.setdefault(name, []).append((status, text))
 
     @classmethod
     def get(cls):
@@ -248,6 +248,17 @@ def vehicle_parameters(scenario, vehicle) -> dict:
     return p
 
 
+def _check_cosim_scenario(scenario, scheme, allow_unstable):
+    """The constructor's checks of a scenario against the co-simulation (for reconfigure)."""
+    if scheme != "implicit" and scenario.contact == "rigid" and not allow_unstable:
+        raise ParameterError("scheme", scheme, "an explicit scheme on rigid contact is the added-mass "
+                             "instability (NOTES.md section 4): use 'implicit', or compliant contact")
+    for s in range(len(scenario.vehicles)):
+        if scenario.treatment(s) == "plastic":
+            raise ParameterError("recontact", "plastic", "not available with the co-simulation solver; "
+                                 "use 'impact' (its small-dt limit) or --solver monolithic")
+
+
 class CosimSystem:
     """The scenario's bridge and vehicles as FMUs, with the system protocol of CoupledSystem."""
 
@@ -267,6 +278,7 @@ class CosimSystem:
                 raise ParameterError("recontact", "plastic", "not available with the co-simulation solver; "
                                      "use 'impact' (its small-dt limit) or --solver monolithic")
         self.scenario, self.scheme, self.tol, self.max_iter = scenario, scheme, tol, max_iter
+        self.allow_unstable = allow_unstable      # for reconfigure
         self.acceleration = make_accelerator(acceleration)
         self.reference = scenario.system()          # geometry, kinematics and modal data
         ref = self.reference
@@ -300,9 +312,14 @@ class CosimSystem:
         self.b.set(bridge_parameters(scenario))
         for s, inst in enumerate(self.v):
             inst.set(vehicle_parameters(scenario, scenario.vehicles[s]))
+        # vehicles wait on a flat approach at the level of the deck's entry (w = 0 at rest),
+        # in static equilibrium, as the monolithic solver puts them on at y1 = y2 = u(0)
+        self.u_approach = float(np.asarray(scenario.roughness(np.array([0.0]))[0])[0])
         for inst in self._fmus:
             inst.fmu.setupExperiment(startTime=t0)
             inst.fmu.enterInitializationMode()
+        for inst in self.v:
+            inst.set({"u": self.u_approach, "ud": 0.0, "udd": 0.0})
         x, v, a = self.positions(t0), self.speed.speed(t0), self.speed.acceleration(t0)
         self.b.set({**{f"x_{i + 1}": x[i] for i in range(self.fleet.n)},
                     **{f"v_{i + 1}": v for i in range(self.fleet.n)},
@@ -316,6 +333,41 @@ class CosimSystem:
         n_mon, n = len(self.scenario.monitors), self.scenario.n_modes
         self._mon_names = ([f"w_{k}" for k in range(1, n_mon + 1)] + [f"M_{k}" for k in range(1, n_mon + 1)]
                            + [f"q_{j}" for j in range(1, n + 1)] + [f"qd_{j}" for j in range(1, n + 1)])
+
+    def reconfigure(self, scenario):
+        """Simulate ``scenario`` next with the same FMU instances (a parameter sweep).
+
+        Both FMUs get fmi2Reset, which re-creates the slave object with its default
+        parameters (FINDINGS.md section 3), then the new scenario's parameters and a fresh
+        initialisation; coupling settings (scheme, acceleration, tolerance) are kept and
+        the statistics start again.  Unlike a new CosimSystem this instantiates nothing:
+        pythonfmu 0.7.0 leaks a sys.path entry and ~30 kB per instantiation, a reset adds
+        neither (FINDINGS.md section 8).  ``scenario`` must have as many vehicles as this
+        system's FMUs were built for and at most ``n_modal`` modes."""
+        if not self._fmus:
+            raise RuntimeError("reconfigure: this CosimSystem is closed")
+        n_old, n_new = self.fleet.n, len(scenario.vehicles)
+        if n_new != n_old:
+            raise ParameterError("vehicles", n_new, f"reconfigure needs the same number of vehicles as the "
+                                 f"system's FMUs ({n_old}); build a new CosimSystem")
+        if scenario.n_modes > self.n_modal:
+            raise ParameterError("n_modes", scenario.n_modes, f"reconfigure: the bridge FMU has {self.n_modal} "
+                                 "modal outputs; build a new CosimSystem")
+        _check_cosim_scenario(scenario, self.scheme, self.allow_unstable)
+        for inst in self._fmus:
+            inst.current = None          # no snapshot describes the FMU any more
+            inst.fmu.reset()
+            inst.messages.clear()
+        ref = scenario.system()
+        self.scenario, self.reference = scenario, ref
+        self.bridge, self.fleet, self.speed, self.g = ref.bridge, ref.fleet, ref.speed, ref.g
+        self.weight, self.t_enter, self.t_leave, self.tyre = ref.weight, ref.t_enter, ref.t_leave, ref.tyre
+        self.h_macro = scenario.crossing_time / scenario.steps
+        self.stats = CouplingStats(self.stats.scheme)
+        self.acceleration = make_accelerator(self.acceleration.name)
+        self._acc_key = None
+        self._initialize(scenario)
+        return self
 
     def close(self):
         """Free the FMU instances and their extracted folders (idempotent)."""
@@ -422,12 +474,13 @@ class CosimSystem:
             for s in np.flatnonzero(stepped):
                 self.v[s].restore(state.snapshots[1 + s])
                 if clocks[s] < t0 - 1e-12 * max(1.0, t0):       # catch up on the flat approach
-                    self.v[s].set({"u": 0.0, "ud": 0.0, "udd": 0.0, "mode": 1, "P": 0.0})
+                    self.v[s].set({"u": self.u_approach, "ud": 0.0, "udd": 0.0, "mode": 1, "P": 0.0})
                     self.v[s].step(clocks[s], t0 - clocks[s])
             self.b.set({**kin, **{f"F_{i}": F_in[i - 1] for i in self._idx}})
             self.b.step(t0, h)
             deck = self.b.get([f"{q}_{i}" for q in ("u", "ud", "udd") for i in self._idx]).reshape(3, N)
-            deck[:, ~on] = 0.0        # off the bridge: a flat, rigid road
+            deck[:, ~on] = 0.0        # off the bridge: a flat, rigid road at the deck's entry level
+            deck[0, ~on] = self.u_approach
             # Jacobi: the vehicles see the deck of the step's start, not this step's
             seen = np.vstack([state.u, state.ud, state.udd]) * on if self.scheme == "jacobi" else deck
             pc = np.zeros(N)

@@ -1,11 +1,29 @@
-"""The paper's figures from the reproduction's numbers (matplotlib, Agg backend)."""
+"""The paper's figures from the files a reproduction wrote (matplotlib, Agg backend).
+
+One code path: ``reproduce`` writes the sweep CSVs, the history CSVs and ``summary.json``,
+then draws with ``draw_all(out, read_results(out))``, exactly what ``vbi-cosim plot DIR``
+does later, so both draw the same figures from the same numbers.
+"""
 from __future__ import annotations
 
+import csv
+import json
 import os
 
 import numpy as np
 
-__all__ = ["draw_all"]
+from vbi_bridge.errors import ParameterError
+
+__all__ = ["draw_all", "read_results", "read_sweep_csv", "read_history_csv", "FIGURES"]
+
+#: Every figure draw_all can write (fig09, fig10 and fig12 need an impact at HISTORY_ALPHA).
+FIGURES = ("fig05_Dd_smooth.png", "fig06_Dm_smooth.png", "fig07_Dd_rough.png", "fig08_Dm_rough.png",
+           "fig09_impact_pulse.png", "fig10_force_at_impact.png", "fig11_contact_force.png",
+           "fig12_velocity_distribution.png", "fig13_Dd_separation.png", "fig14_Dm_separation.png",
+           "fig15_separation_no_impact.png", "fig16_separation_impact.png")
+
+_SWEEP_TYPES = dict(alpha=float, recontact=str, Dd=float, Dm=float, min_contact_force_ratio=float,
+                    n_separations=int, n_impacts=int, separations=json.loads)
 
 
 def _plt():
@@ -19,17 +37,82 @@ STYLE = {"ignore": ("-", "(a) separation ignored"), "no-impact": ("--", "(b) sep
          "impact": (":", "(c) separation and impact")}
 
 
-def draw_all(out, summary, histories) -> list:
+# -- reading back ---------------------------------------------------------------------------
+def read_sweep_csv(path) -> list:
+    """Rows of a sweep CSV (master.reproduce.write_sweep_csv) with their types restored."""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    out = []
+    for number, row in enumerate(rows, start=2):
+        try:
+            out.append({k: _SWEEP_TYPES.get(k, str)(v) for k, v in row.items()})
+        except (TypeError, ValueError) as exc:
+            raise ParameterError("result_dir", str(path), f"line {number}: {exc}") from None
+    return out
+
+
+def read_history_csv(path) -> dict:
+    """A history CSV (Result.write_csv) as arrays: t (K,), and w, M (n_mon, K), pc, y1, y2, x,
+    mode (N, K), like the Result's fields."""
+    with open(path) as fh:
+        header = fh.readline().strip().split(",")
+    table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    cols = {name: table[:, i] for i, name in enumerate(header)}
+    out = {"t": cols["t"]}
+    for name in ("w", "M", "pc", "y1", "y2", "x", "mode"):
+        keys = sorted((k for k in header if k.rsplit("_", 1)[0] == name), key=lambda k: int(k.rsplit("_", 1)[1]))
+        out[name] = np.array([cols[k] for k in keys])
+    out["mode"] = out["mode"].astype(int)
+    return out
+
+
+def read_results(result_dir) -> dict:
+    """What draw_all needs, read from a reproduction's folder.
+
+    Returns ``{"summary": summary.json, "sweeps": {name: rows from name.csv},
+    "histories": {treatment: arrays from the history CSV | the summary's metadata}}``.
+    Raises ParameterError('result_dir', ...) if a file is missing or unreadable.
+    """
+    path = os.path.join(result_dir, "summary.json")
+    try:
+        with open(path) as fh:
+            summary = json.load(fh)
+    except FileNotFoundError:
+        raise ParameterError("result_dir", str(result_dir), "no summary.json: not the output of a reproduction") from None
+    except (OSError, ValueError) as exc:
+        raise ParameterError("result_dir", str(result_dir), f"cannot read summary.json: {exc}") from None
+    data = {"summary": summary, "sweeps": {}, "histories": {}}
+    try:
+        for name in summary.get("sweeps", {}):
+            data["sweeps"][name] = read_sweep_csv(os.path.join(result_dir, f"{name}.csv"))
+        for treatment, meta in summary.get("histories", {}).items():
+            data["histories"][treatment] = meta | read_history_csv(os.path.join(result_dir, meta["file"]))
+    except OSError as exc:
+        raise ParameterError("result_dir", str(result_dir), f"cannot read {exc.filename}: {exc.strerror}") from None
+    return data
+
+
+# -- drawing -------------------------------------------------------------------------------
+def draw_all(out, data, *, record=None) -> list:
+    """Draw every figure the data allow into ``out``; returns the paths written.
+
+    ``data`` is what read_results returns.  With ``record`` (a dict), each figure's file
+    name maps to the lines drawn, ``[{"label", "x", "y"}]``, read back from the axes.
+    """
     plt = _plt()
+    os.makedirs(out, exist_ok=True)
     files = []
 
     def save(fig, name):
+        if record is not None:
+            record[name] = [dict(label=line.get_label(), x=np.asarray(line.get_xdata(), float),
+                                 y=np.asarray(line.get_ydata(), float)) for ax in fig.axes for line in ax.lines]
         path = os.path.join(out, name)
-        fig.savefig(path, dpi=120, bbox_inches="tight")
+        fig.savefig(path, dpi=120, bbox_inches="tight", metadata={"Software": None})
         plt.close(fig)
         files.append(path)
 
-    sweeps = summary["sweeps"]
+    sweeps, histories = data["sweeps"], data["histories"]
     for key, title, figs in (("fig05-08_smooth", "without roughness", ("fig05_Dd_smooth.png", "fig06_Dm_smooth.png")),
                              ("fig07-08_rough", "with roughness", ("fig07_Dd_rough.png", "fig08_Dm_rough.png"))):
         rows = sweeps.get(key, [])
@@ -66,34 +149,67 @@ def draw_all(out, summary, histories) -> list:
             ax.set_title(f"Separation regions ({STYLE[treatment][1][4:]})", fontsize=9)
             save(fig, name)
     if histories:
-        fig, ax = plt.subplots(figsize=(5.5, 3.6))
-        for treatment, r in histories.items():
-            w = (r.x[0] >= 0) & (r.mode[0] != 4)
-            ax.plot(r.x[0, w] / r.length, r.pc[0, w] / r.pc[0, 0], STYLE[treatment][0], color="k",
-                    label=STYLE[treatment][1])
-        ax.set_xlabel("position of vehicle x/l")
-        ax.set_ylabel(r"interaction force ratio $p_c/(m_1+m_2)g$")
-        ax.legend(fontsize=8)
-        save(fig, "fig11_contact_force.png")
-        r = histories.get("impact")
-        if r is not None and r.impacts:
-            first = r.impacts[0]
-            lo, hi = first["t"] - 0.15 * r.crossing_time, first["t"] + 0.1 * r.crossing_time
-            sel = (r.t >= lo) & (r.t <= hi)
-            fig, ax = plt.subplots(figsize=(5.5, 3.6))
-            ax.plot(r.t[sel], r.pc[0, sel] / r.pc[0, 0], "-k")
-            ax.set_xlabel("time (s)")
-            ax.set_ylabel(r"$p_c/(m_1+m_2)g$")
-            ax.set_title("Interaction force around separation and re-contact", fontsize=9)
-            save(fig, "fig10_force_at_impact.png")
-            mid = min(r.impacts, key=lambda imp: abs(imp["xi"] - 0.5))
-            v = mid["velocity"]
-            fig, ax = plt.subplots(figsize=(5.5, 3.6))
-            ax.plot(np.asarray(v["x"]) / r.length, v["after"], "-k", label="velocity after impact")
-            ax.plot(np.asarray(v["x"]) / r.length, v["before"], "--k", label="velocity before impact")
-            ax.set_xlabel("position on bridge x/l")
-            ax.set_ylabel("deck velocity (m/s)")
-            ax.set_title(f"Impact at x/l = {mid['xi']:.3f}, alpha = 0.64", fontsize=9)
-            ax.legend(fontsize=8)
-            save(fig, "fig12_velocity_distribution.png")
+        _draw_histories(plt, save, histories, data["summary"].get("fig12_velocity", []))
     return files
+
+
+def on_regular_grid(h):
+    """The first sample at each regular time step (as the paper's Fig. 11: the impact
+    pulses, the event instants and the impact phase's sub-steps fall between them and are
+    left out; through the FMUs an instant is a step of 1e-7 h, within the tolerance)."""
+    t, step = h["t"], h["crossing_time"] / h.get("steps", 200)
+    k = np.round(t / step)
+    near = np.abs(t - k * step) <= 1e-6 * step
+    first = np.r_[True, k[1:] != k[:-1]]
+    return near & first
+
+
+def _draw_histories(plt, save, histories, velocities):
+    alpha = next(iter(histories.values())).get("alpha")
+    at = f", alpha = {alpha:g}" if alpha is not None else ""
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    for treatment, h in histories.items():
+        w = on_regular_grid(h) & (h["x"][0] >= 0) & (h["mode"][0] != 4)
+        ax.plot(h["x"][0, w] / h["length"], h["pc"][0, w] / h["weight"], STYLE[treatment][0], color="k",
+                label=STYLE[treatment][1])
+    ax.set_xlabel("position of vehicle x/l")
+    ax.set_ylabel(r"interaction force ratio $p_c/(m_1+m_2)g$")
+    ax.legend(fontsize=8)
+    save(fig, "fig11_contact_force.png")
+    h = histories.get("impact")
+    if h is None or not h["impacts"]:
+        return
+    weight = h["weight"]   # (m1 + m2) g: the paper's force ratio
+    first = h["impacts"][0]
+    if first.get("p_im") is not None:   # fig. 9: the assumed pulse, as matched at the first impact
+        from .impact import Pulse
+
+        settings = h.get("impact_settings", {})
+        pulse = Pulse(0.0, 1.0, first["p_im"] / weight, first["p_c0"] / weight,
+                      settings.get("beta", 0.5), settings.get("shape", "linear"))
+        s = np.linspace(0.0, 1.0, 201)
+        fig, ax = plt.subplots(figsize=(5, 3.6))
+        ax.plot(s, pulse(s), "-k")
+        ax.set_xlabel(r"$(t - t_2)/\Delta t$")
+        ax.set_ylabel(r"$P_{im}/(m_1+m_2)g$")
+        ax.set_title(f"Impact force at x/l = {first['xi']:.3f}: $\\Delta t$ = {first['dt']:.3g} s{at}", fontsize=9)
+        save(fig, "fig09_impact_pulse.png")
+    lo, hi = first["t"] - 0.15 * h["crossing_time"], first["t"] + 0.1 * h["crossing_time"]
+    sel = (h["t"] >= lo) & (h["t"] <= hi)
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    ax.plot(h["t"][sel], h["pc"][0, sel] / weight, "-k")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(r"$p_c/(m_1+m_2)g$")
+    ax.set_title("Interaction force around separation and re-contact", fontsize=9)
+    save(fig, "fig10_force_at_impact.png")
+    if velocities:
+        mid = min(velocities, key=lambda v: abs(v["xi"] - 0.5))
+        x = np.asarray(mid["x"], float) / h["length"]
+        fig, ax = plt.subplots(figsize=(5.5, 3.6))
+        ax.plot(x, mid["after"], "-k", label="velocity after impact")
+        ax.plot(x, mid["before"], "--k", label="velocity before impact")
+        ax.set_xlabel("position on bridge x/l")
+        ax.set_ylabel("deck velocity (m/s)")
+        ax.set_title(f"Impact at x/l = {mid['xi']:.3f}{at}", fontsize=9)
+        ax.legend(fontsize=8)
+        save(fig, "fig12_velocity_distribution.png")

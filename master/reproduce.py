@@ -10,41 +10,49 @@ from __future__ import annotations
 import csv
 import json
 import os
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from .cosim import solve_cosim
 from .monolithic import solve
 from .results import _atomic_write, _jsonable
 from .scenario import paper_scenario
 
-__all__ = ["reproduce", "SWEEPS"]
+__all__ = ["reproduce", "SWEEPS", "QUICK_SWEEPS"]
 
 SWEEPS = {   # name: (rough, alphas, treatments)
     "fig05-08_smooth": (False, np.round(np.arange(0.05, 1.0001, 0.05), 4), ("ignore",)),
     "fig07-08_rough": (True, np.round(np.arange(0.05, 0.5001, 0.05), 4), ("ignore",)),
     "fig13-16_rough": (True, np.round(np.arange(0.50, 0.7501, 0.01), 4), ("ignore", "no-impact", "impact")),
 }
+#: A coarse grid with every figure's features (separation, impacts): ``vbi-cosim --quick``.
+QUICK_SWEEPS = {
+    "fig05-08_smooth": (False, np.array([0.3, 0.6, 0.9]), ("ignore",)),
+    "fig07-08_rough": (True, np.array([0.2, 0.4]), ("ignore",)),
+    "fig13-16_rough": (True, np.array([0.55, 0.64, 0.7]), ("ignore", "no-impact", "impact")),
+}
 HISTORY_ALPHA = 0.64
 
 
-def _one(job):
-    rough, alpha, treatment = job
-    r = solve(paper_scenario(float(alpha), rough=rough, recontact=treatment))
-    return dict(alpha=float(alpha), recontact=treatment, Dd=r.Dd, Dm=r.Dm,
-                min_contact_force_ratio=r.min_contact_force_ratio, n_separations=len(r.separations),
-                separations=[(s["xi_start"], s["xi_end"]) for s in r.separations],
-                n_impacts=len(r.impacts), wall_s=r.wall_s)
+ROW_FIELDS = ("alpha", "recontact", "Dd", "Dm", "min_contact_force_ratio", "n_separations", "separations",
+              "n_impacts", "wall_s")
 
 
-def run_sweep(rough, alphas, treatments, workers=1, progress=True):
-    jobs = [(rough, a, t) for t in treatments for a in alphas]
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            rows = list(_bar(pool.map(_one, jobs), len(jobs), progress))
-    else:
-        rows = [_one(job) for job in _bar(jobs, len(jobs), progress)]
-    return rows
+def run_sweep(rough, alphas, treatments, workers=1, progress=True, *, solver="monolithic"):
+    """One sweep through master.sweep (``workers`` processes, or this one for 1); rows in
+    the order treatments x alphas.  A run the solver stops ends the reproduction."""
+    from .sweep import build_spec
+    from .sweep import run_sweep as sweep
+
+    spec = build_spec(preset="paper-rough" if rough else "paper-smooth", alphas=[float(a) for a in alphas],
+                      treatments=list(treatments), solver=solver)
+    summary = sweep(spec, None, workers=workers, executor="process" if workers > 1 else "inline",
+                    progress=progress)
+    bad = summary["failed"] + [r for r in summary["rows"] if r.get("error")]
+    if bad:
+        raise RuntimeError(f"{len(bad)} run(s) of the sweep failed, first: alpha = {bad[0]['alpha']}, "
+                           f"recontact = {bad[0]['recontact']}: {bad[0]['error']}")
+    return [{k: row[k] for k in ROW_FIELDS} for row in summary["rows"]]
 
 
 def _bar(iterable, total, enabled):
@@ -66,32 +74,45 @@ def write_sweep_csv(path, rows):
     os.replace(tmp, path)
 
 
-def reproduce(out="results", *, workers=1, progress=True, sweeps=None, figures=True) -> dict:
-    """Run the paper's sweeps and histories; returns the summary (also written as JSON)."""
+def reproduce(out="results", *, workers=1, progress=True, sweeps=None, figures=True, quick=False,
+              solver="cosim") -> dict:
+    """Run the paper's sweeps and histories; returns the summary (also written as JSON).
+
+    ``solver``: 'cosim' (through the FMUs, the default) or 'monolithic' (the fast path).
+    ``sweeps`` replaces the grid (name: (rough, alphas, treatments), names as in SWEEPS);
+    ``quick`` uses QUICK_SWEEPS.  The figures are drawn from the files written
+    (figures.draw_all(out, figures.read_results(out))), as ``vbi-cosim plot`` does.
+    """
     os.makedirs(out, exist_ok=True)
-    summary = {"sweeps": {}, "files": []}
-    for name, (rough, alphas, treatments) in (sweeps or SWEEPS).items():
-        rows = run_sweep(rough, alphas, treatments, workers, progress)
+    summary = {"solver": solver, "sweeps": {}, "files": []}
+    for name, (rough, alphas, treatments) in (sweeps or (QUICK_SWEEPS if quick else SWEEPS)).items():
+        rows = run_sweep(rough, alphas, treatments, workers, progress, solver=solver)
         path = os.path.join(out, f"{name}.csv")
         write_sweep_csv(path, rows)
         summary["sweeps"][name] = rows
         summary["files"].append(path)
-    histories = {}
+    summary["histories"] = {}
     for treatment in ("ignore", "no-impact", "impact"):
-        r = solve(paper_scenario(HISTORY_ALPHA, rough=True, recontact=treatment))
-        path = os.path.join(out, f"fig10-11_history_{treatment}.csv")
-        r.write_csv(path)
-        summary["files"].append(path)
-        histories[treatment] = r
-    impact = histories["impact"].impacts
-    summary["fig12_velocity"] = _jsonable([imp["velocity"] | {"xi": imp["xi"]} for imp in impact])
-    if figures:
-        from .figures import draw_all
-        summary["files"] += draw_all(out, summary, histories)
+        scenario = paper_scenario(HISTORY_ALPHA, rough=True, recontact=treatment)
+        r = solve_cosim(scenario) if solver == "cosim" else solve(scenario)
+        name = f"fig10-11_history_{treatment}.csv"
+        r.write_csv(os.path.join(out, name))
+        summary["files"].append(os.path.join(out, name))
+        summary["histories"][treatment] = dict(
+            file=name, alpha=HISTORY_ALPHA, weight=float(scenario.fleet().weight(scenario.g)[0]),
+            steps=scenario.steps, length=r.length, crossing_time=r.crossing_time, Dd=r.Dd, Dm=r.Dm,
+            separations=r.separations, impacts=[{k: v for k, v in imp.items() if k != "velocity"} for imp in r.impacts],
+            impact_settings=dict(beta=scenario.impact.beta, shape=scenario.impact.shape))
+        if treatment == "impact":
+            summary["fig12_velocity"] = [imp["velocity"] | {"xi": imp["xi"]} for imp in r.impacts]
     path = os.path.join(out, "summary.json")
-    _atomic_write(path, json.dumps(_jsonable(summary), indent=1))
     summary["files"].append(path)
-    return summary
+    _atomic_write(path, json.dumps(_jsonable(summary), indent=1))
+    if figures:   # drawn from the files just written, as `vbi-cosim plot` draws them
+        from .figures import draw_all, read_results
+        summary["files"][-1:-1] = draw_all(out, read_results(out))
+        _atomic_write(path, json.dumps(_jsonable(summary), indent=1))
+    return _jsonable(summary)
 
 
 def print_table(summary):

@@ -1,0 +1,636 @@
+"""Speed sweeps: many crossings of one scenario, in parallel, resumable.
+
+    vbi-cosim sweep (--preset NAME | SCENARIO.toml) --alpha START:STOP:STEP [--recontact T ...]
+                    [--solver cosim|monolithic] [--workers N] [--out DIR] [--resume] [--json]
+                    [--executor process|dask --scheduler ADDRESS]
+
+One run per (re-contact treatment, alpha).  For a preset, alpha is the paper's speed ratio
+(``paper_scenario(alpha)``); for a scenario file it sets the (initial) group speed
+v = alpha omega_1 L_1 / pi, with omega_1 the bridge's first natural frequency and L_1 its
+first span, everything else as in the file.
+
+Execution: a pool of worker processes (``process``, default) or a dask.distributed cluster
+(``dask``).  A worker keeps one CosimSystem per (vehicle count, modal slots) and moves it
+from run to run with ``CosimSystem.reconfigure`` (fmi2Reset), so the FMUs are instantiated
+once per worker, not once per run (pythonfmu 0.7.0 leaks a sys.path entry and ~30 kB per
+instantiation).
+
+Files in ``--out DIR`` (``NAME`` is ``sweep`` for the CLI):
+
+* ``NAME.jsonl`` -- the journal: a manifest line, then one line per finished run, appended
+  and fsync'ed as each result arrives.  It is what ``--resume`` reads: runs already in it
+  are skipped, a torn last line (a kill in mid-write) is dropped.
+* ``NAME.csv`` -- the rows so far, sorted (treatment as given, then alpha), rewritten
+  atomically (temporary file + os.replace) after every result.  It holds only
+  deterministic columns, so a resumed sweep ends with the same file as an uninterrupted one.
+* ``NAME.json`` -- the summary: manifest, status, rows with wall times and coupling
+  statistics (written at the start and at the end).
+
+A run the solver stops (SolverError, e.g. a coupling that does not converge) is a row
+with its ``error``; a run that raises anything else (a worker lost, ...) is not recorded,
+so ``--resume`` tries it again.
+"""
+from __future__ import annotations
+
+import argparse
+import atexit
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["SweepSpec", "SweepError", "parse_alpha", "build_spec", "run_sweep", "run_job", "read_journal",
+           "CSV_FIELDS", "add_sweep_parser", "cmd_sweep", "EXECUTORS"]
+
+EXECUTORS = ("process", "dask")
+CSV_FIELDS = ("alpha", "recontact", "Dd", "Dm", "min_contact_force_ratio", "n_separations", "n_impacts",
+              "separations", "error")
+JOURNAL_VERSION = 1
+MAX_RUNS = 100_000
+
+
+class SweepError(Exception):
+    """A sweep that cannot start or continue as asked (the CLI prints it, exit code 2)."""
+
+
+# -- the alpha range ------------------------------------------------------------------------
+def parse_alpha(text: str) -> tuple:
+    """'START:STOP:STEP' -> the alphas START, START+STEP, ... <= STOP (STOP included when
+    the range hits it, up to rounding); each rounded to 10 decimals."""
+    parts = str(text).split(":")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected START:STOP:STEP (e.g. 0.05:1:0.05), got {text!r}")
+    try:
+        start, stop, step = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"START, STOP and STEP must be numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in (start, stop, step)):
+        raise argparse.ArgumentTypeError(f"START, STOP and STEP must be finite, got {text!r}")
+    if step <= 0:
+        raise argparse.ArgumentTypeError(f"STEP must be > 0, got {text!r}")
+    if start <= 0:
+        raise argparse.ArgumentTypeError(f"START must be > 0 (alpha is a speed ratio), got {text!r}")
+    if stop < start:
+        raise argparse.ArgumentTypeError(f"STOP must be >= START, got {text!r}")
+    count = math.floor((stop - start) / step + 1e-9) + 1
+    if count > MAX_RUNS:
+        raise argparse.ArgumentTypeError(f"{count} values: at most {MAX_RUNS}, got {text!r}")
+    return tuple(round(start + k * step, 10) for k in range(count))
+
+
+# -- what to sweep ------------------------------------------------------------------------------
+def _label(treatment) -> str:
+    return treatment if isinstance(treatment, str) else ",".join(treatment)
+
+
+@dataclass
+class SweepSpec:
+    """A sweep: where the scenario comes from, the alphas and treatments, the solver.
+
+    ``source`` is {"preset": NAME} or {"file": PATH, "sha256": ...}; ``treatments`` a tuple
+    of re-contact treatments (a string, or a tuple with one per vehicle); ``cosim`` the
+    CosimSystem keywords; ``overrides`` Scenario fields applied to every run (steps,
+    n_modes).  ``scenarios()`` builds every run's Scenario (and checks them)."""
+
+    source: dict
+    alphas: tuple
+    treatments: tuple
+    solver: str = "cosim"
+    cosim: dict = field(default_factory=dict)
+    overrides: dict = field(default_factory=dict)
+    _base: object = field(default=None, repr=False, compare=False)
+
+    def manifest(self) -> dict:
+        return {"version": JOURNAL_VERSION, "source": self.source, "solver": self.solver,
+                "cosim": self.cosim if self.solver == "cosim" else {}, "overrides": self.overrides,
+                "treatments": [_label(t) for t in self.treatments], "alphas": [float(a) for a in self.alphas]}
+
+    def keys(self) -> list:
+        """(treatment label, alpha) of every run, in the order of the CSV."""
+        return [(_label(t), float(a)) for t in self.treatments for a in self.alphas]
+
+    def scenario(self, alpha, treatment):
+        from .scenario import preset
+
+        if "preset" in self.source:
+            return preset(self.source["preset"], alpha=float(alpha), recontact=treatment, **self.overrides)
+        return _file_scenario(self._base, float(alpha), treatment, self.overrides)
+
+
+def _file_scenario(base, alpha, treatment, overrides):
+    """The file's scenario at speed v = alpha omega_1 L_1 / pi (acceleration and start kept)."""
+    from vbi_bridge.beam import natural_frequencies
+    from vbi_vehicle.kinematics import SpeedLaw
+
+    omega1 = float(natural_frequencies(base.beam, 1)[0])
+    v = alpha * omega1 * float(base.beam.spans[0]) / math.pi
+    speed = SpeedLaw(v, base.speed.a, base.speed.x0)
+    meta = {**base.meta, "alpha": alpha, "omega_1": omega1}
+    return base.with_(speed=speed, recontact=treatment if treatment is not None else base.recontact,
+                      meta=meta, **overrides)
+
+
+_COSIM_KEYS = {"scheme": "scheme", "acceleration": "acceleration", "coupling_tol": "tol", "tol": "tol",
+               "max_iter": "max_iter", "allow_unstable": "allow_unstable"}
+
+
+def build_spec(*, preset=None, path=None, alphas, treatments=None, solver=None, steps=None, n_modes=None,
+               cosim=None) -> SweepSpec:
+    """A SweepSpec from a preset name or a scenario file (master.scenario_file.load_scenario),
+    with every run's scenario built and checked (ParameterError names a bad field)."""
+    from vbi_bridge.errors import ParameterError
+
+    from .scenario import PRESETS, RECONTACT
+
+    if (preset is None) == (path is None):
+        raise SweepError("give a scenario: --preset NAME or SCENARIO.toml (one of them)")
+    overrides = {k: v for k, v in dict(steps=steps, n_modes=n_modes).items() if v is not None}
+    cosim_kw = {}
+    base = None
+    if preset is not None:
+        if preset not in PRESETS:
+            raise ParameterError("preset", preset, f"must be one of {', '.join(PRESETS)}")
+        source = {"preset": preset}
+        file_solver = None
+    else:
+        try:
+            from .scenario_file import load_scenario
+        except ImportError as exc:
+            raise SweepError(f"scenario files need master.scenario_file ({exc}); use --preset") from None
+        path = Path(path)
+        if not path.is_file():
+            raise SweepError(f"SCENARIO.toml: no such file: {path}")
+        base, options = load_scenario(str(path))
+        options = dict(options or {})
+        file_solver = options.get("solver")
+        for key, kw in _COSIM_KEYS.items():
+            if options.get(key) is not None:
+                cosim_kw[kw] = options[key]
+        if options.get("macro_step") is not None and steps is None:
+            overrides["steps"] = max(1, math.ceil(base.crossing_time / float(options["macro_step"]) - 1e-9))
+        source = {"file": str(path.resolve()), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+    cosim_kw.update(cosim or {})
+    solver = solver or file_solver or "cosim"
+    if solver not in ("cosim", "monolithic"):
+        raise ParameterError("solver", solver, "must be cosim or monolithic")
+    if treatments:
+        for t in treatments:
+            if isinstance(t, str) and t not in RECONTACT:
+                raise ParameterError("recontact", t, f"must be one of {', '.join(RECONTACT)}")
+        treatments = tuple(dict.fromkeys(tuple(t) if not isinstance(t, str) else t for t in treatments))
+    else:
+        treatments = ("impact",) if base is None else (base.recontact,)
+    alphas = tuple(sorted(dict.fromkeys(float(a) for a in alphas)))
+    if not alphas:
+        raise SweepError("argument --alpha: no values")
+    spec = SweepSpec(source, alphas, treatments, solver, cosim_kw, overrides, base)
+    # every run's scenario, checked here so that bad input stops the sweep before it starts
+    for t in treatments:
+        for a in alphas:
+            scenario = spec.scenario(a, t)
+            if solver == "cosim":
+                _check_for_cosim(scenario, cosim_kw)
+    return spec
+
+
+def _check_for_cosim(scenario, cosim_kw):
+    from .cosim import _check_cosim_scenario, bridge_parameters
+    _check_cosim_scenario(scenario, cosim_kw.get("scheme", "implicit"), cosim_kw.get("allow_unstable", False))
+    bridge_parameters(scenario)          # a roughness the bridge FMU cannot take raises
+
+
+# -- the worker side ------------------------------------------------------------------------------
+_local = threading.local()            # one set of systems per worker thread (dask threads)
+_registry = []                        # every system made in this process, closed at exit
+_registry_lock = threading.Lock()
+COUNTERS = {"systems": 0, "fmu_instances": 0, "reconfigures": 0}
+
+
+def _close_all():
+    with _registry_lock:
+        systems, _registry[:] = list(_registry), []
+    for system in systems:
+        try:
+            system.close()
+        except Exception:   # noqa: BLE001 - at exit: close what can be closed
+            pass
+
+
+def _build_lock():
+    """An exclusive file lock while a worker builds/extracts the FMUs (workers on one machine
+    would otherwise build the same FMU into the same folder at once)."""
+    import contextlib
+
+    try:
+        import fcntl
+        from .cosim import __file__ as cosim_file
+        lock_path = Path(cosim_file).resolve().parent.parent / "build" / ".fmu-build.lock"
+        lock_path.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(lock_path, "a")
+    except (ImportError, OSError):
+        return contextlib.nullcontext()
+
+    @contextlib.contextmanager
+    def locked():
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            fh.close()
+    return locked()
+
+
+def _system_for(scenario, options):
+    """This thread's CosimSystem for the scenario's vehicle count, moved to ``scenario``."""
+    from .cosim import CosimSystem
+
+    systems = getattr(_local, "systems", None)
+    if systems is None:
+        systems = _local.systems = {}
+    key = (len(scenario.vehicles), max(50, scenario.n_modes), tuple(sorted(options.items())))
+    system = systems.get(key)
+    if system is not None:
+        try:
+            system.reconfigure(scenario)
+        except BaseException:
+            _forget(key)
+            raise
+        COUNTERS["reconfigures"] += 1
+        return system, key
+    with _build_lock():
+        system = CosimSystem(scenario, **options)
+    COUNTERS["systems"] += 1
+    COUNTERS["fmu_instances"] += 1 + len(scenario.vehicles)
+    with _registry_lock:
+        if not _registry:
+            atexit.register(_close_all)
+            try:   # a pool worker leaves through multiprocessing's exit, not always atexit
+                from multiprocessing import util
+                util.Finalize(None, _close_all, exitpriority=10)
+            except Exception:   # noqa: BLE001
+                pass
+        _registry.append(system)
+    systems[key] = system
+    return system, key
+
+
+def _forget(key):
+    """Drop a system after an unexpected failure, without touching it (an instance that
+    returned fmi2Fatal must not be called again, FINDINGS.md P3/P7)."""
+    systems = getattr(_local, "systems", {})
+    system = systems.pop(key, None)
+    if system is not None:
+        with _registry_lock:
+            if system in _registry:
+                _registry.remove(system)
+
+
+def _result_row(result) -> dict:
+    return dict(Dd=result.Dd, Dm=result.Dm, min_contact_force_ratio=result.min_contact_force_ratio,
+                n_separations=len(result.separations),
+                separations=[[s["xi_start"], s["xi_end"]] for s in result.separations],
+                n_impacts=len(result.impacts), error="")
+
+
+def run_job(job: dict) -> dict:
+    """One run of a sweep (in a worker): ``job`` has alpha, recontact (label), scenario,
+    solver and cosim options; returns the row (deterministic fields + worker facts)."""
+    from .monolithic import SolverError, solve
+
+    scenario, solver = job["scenario"], job["solver"]
+    start = time.perf_counter()
+    row = dict(alpha=job["alpha"], recontact=job["recontact"])
+    extra = {}
+    try:
+        if solver == "monolithic":
+            result = solve(scenario)
+        else:
+            system, key = _system_for(scenario, job.get("cosim", {}))
+            try:
+                result = solve(scenario, system=system)
+                extra["coupling"] = system.stats.summary()
+            except SolverError:
+                extra["coupling"] = system.stats.summary()
+                raise
+            except BaseException:
+                _forget(key)
+                raise
+        row.update(_result_row(result))
+    except SolverError as exc:
+        row.update(Dd=None, Dm=None, min_contact_force_ratio=None, n_separations=None, separations=[],
+                   n_impacts=None, error=f"solver stopped {exc}")
+    import socket
+    row.update(solver=solver, wall_s=time.perf_counter() - start, worker=f"{socket.gethostname()}:{os.getpid()}",
+               thread=threading.get_ident(), fmu_instances=COUNTERS["fmu_instances"],
+               reconfigures=COUNTERS["reconfigures"], sys_path=len(sys.path), **extra)
+    return row
+
+
+# -- executors -------------------------------------------------------------------------------------
+def _execute(jobs, executor, workers, scheduler):
+    """Yield (job, row) or (job, exception) as the runs finish."""
+    if not jobs:
+        return
+    if executor == "inline":
+        for job in jobs:
+            try:
+                yield job, run_job(job)
+            except Exception as exc:   # noqa: BLE001 - reported, not recorded
+                yield job, exc
+    elif executor == "process":
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # spawn: a clean interpreter per worker (the parent may hold FMUs, threads, a dask client)
+        pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn"))
+        try:
+            futures = {pool.submit(run_job, job): job for job in jobs}
+            for fut in as_completed(futures):
+                exc = fut.exception()
+                yield futures[fut], (exc if exc is not None else fut.result())
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+    elif executor == "dask":
+        try:
+            from distributed import Client, as_completed
+        except ImportError:
+            raise SweepError("--executor dask needs dask.distributed: pip install 'vbi-cosim[dask]'") from None
+        if scheduler is None:
+            raise SweepError("--executor dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+        own = not hasattr(scheduler, "map")
+        try:
+            client = Client(scheduler, timeout="20s", set_as_default=False) if own else scheduler
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        try:
+            futures = client.map(run_job, jobs, pure=False)
+            index = {fut.key: job for fut, job in zip(futures, jobs)}
+            for fut in as_completed(futures, loop=client.loop):
+                try:
+                    row = fut.result()
+                except Exception as exc:   # noqa: BLE001 - reported, not recorded
+                    row = exc
+                yield index[fut.key], row
+                fut.release()
+        finally:
+            if own:
+                client.close()
+    else:
+        raise SweepError(f"argument --executor: must be one of {', '.join(EXECUTORS)}, got {executor!r}")
+
+
+# -- files ------------------------------------------------------------------------------------------
+def _fsync_write(path, data: bytes):
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _csv_text(rows, order) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_FIELDS)
+    for key in order:
+        row = rows.get(key)
+        if row is None:
+            continue
+        cells = []
+        for f in CSV_FIELDS:
+            value = row.get(f)
+            if f == "separations":
+                cells.append(json.dumps(value or []))
+            elif value is None:
+                cells.append("")
+            else:
+                cells.append(repr(value) if isinstance(value, float) else value)
+        w.writerow(cells)
+    return buf.getvalue()
+
+
+def read_journal(path):
+    """(manifest, rows) of a journal: rows keyed by (treatment, alpha), the first of a key
+    kept; a torn last line is dropped (and cut from the file, so appends stay clean)."""
+    path = Path(path)
+    if not path.exists():
+        return None, {}
+    data = path.read_bytes()
+    complete = data[:data.rfind(b"\n") + 1]
+    if len(complete) != len(data):
+        with open(path, "r+b") as fh:
+            fh.truncate(len(complete))
+            fh.flush()
+            os.fsync(fh.fileno())
+    manifest, rows = None, {}
+    for n, line in enumerate(complete.splitlines()):
+        if not line.strip():
+            continue
+        try:
+            obj = json.loads(line)
+        except ValueError:
+            raise SweepError(f"--resume: {path} line {n + 1} is not JSON; the journal is damaged") from None
+        if "manifest" in obj:
+            manifest = manifest or obj["manifest"]
+        elif "row" in obj:
+            row = obj["row"]
+            rows.setdefault((row["recontact"], float(row["alpha"])), row)
+    return manifest, rows
+
+
+def _encode(obj) -> bytes:
+    from .results import _jsonable
+    return (json.dumps(_jsonable(obj), separators=(",", ":")) + "\n").encode()
+
+
+# -- the sweep ----------------------------------------------------------------------------------------
+def run_sweep(spec: SweepSpec, out=None, *, name="sweep", workers=2, executor="process", scheduler=None,
+              resume=False, overwrite=False, progress=True) -> dict:
+    """Run ``spec``; returns the summary (rows sorted as the CSV, ``status``, ``failed``).
+
+    ``out`` None keeps everything in memory.  With files, an existing journal is an error
+    unless ``resume`` (continue it: it must be the same sweep) or ``overwrite``.
+    ``executor``: 'process' (``workers`` processes), 'dask' (``scheduler``: an address or a
+    distributed.Client) or 'inline' (this process)."""
+    start = time.perf_counter()
+    manifest = spec.manifest()
+    order = spec.keys()
+    rows, journal = {}, None
+    paths = {}
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = {kind: out / f"{name}.{kind}" for kind in ("csv", "jsonl", "json")}
+        old_manifest, old_rows = read_journal(paths["jsonl"]) if paths["jsonl"].exists() else (None, {})
+        if old_manifest is not None and not (resume or overwrite):
+            raise SweepError(f"argument --out: {out} already holds a sweep ({paths['jsonl'].name}); "
+                             "pass --resume to continue it, or choose another --out")
+        if resume and old_manifest is not None:
+            if old_manifest != manifest:
+                diff = sorted(k for k in set(manifest) | set(old_manifest) if manifest.get(k) != old_manifest.get(k))
+                raise SweepError(f"argument --resume: {paths['jsonl']} holds another sweep "
+                                 f"(differs in {', '.join(diff)})")
+            wanted = set(order)
+            rows = {k: v for k, v in old_rows.items() if k in wanted}
+        else:
+            _fsync_write(paths["jsonl"], _encode({"manifest": manifest}))
+            for p in (paths["csv"], paths["json"]):
+                if p.exists():
+                    p.unlink()
+        journal = open(paths["jsonl"], "ab")
+        _fsync_write(paths["csv"], _csv_text(rows, order).encode())
+        _write_summary(paths, manifest, rows, order, "running", [], 0.0)
+    todo = [k for k in order if k not in rows]
+    by_label = {_label(t): t for t in spec.treatments}
+    jobs = [dict(alpha=a, recontact=label, scenario=spec.scenario(a, by_label[label]), solver=spec.solver,
+                 cosim=spec.cosim) for label, a in todo]
+    failed = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(order), initial=len(order) - len(todo), file=sys.stderr, desc="sweep",
+                   unit="run", leave=False, dynamic_ncols=True)
+    status = "running"
+    try:
+        for job, row in _execute(jobs, executor, workers, scheduler):
+            key = (job["recontact"], float(job["alpha"]))
+            if isinstance(row, BaseException):
+                failed.append(dict(alpha=key[1], recontact=key[0], error=f"{type(row).__name__}: {row}"))
+            else:
+                line = _encode({"row": row})
+                row = json.loads(line)["row"]         # exactly what a resume would read
+                if journal is not None:
+                    journal.write(line)
+                    journal.flush()
+                    os.fsync(journal.fileno())
+                rows[key] = row
+                if out is not None:
+                    _fsync_write(paths["csv"], _csv_text(rows, order).encode())
+            if bar is not None:
+                bar.update(1)
+        status = "complete" if not failed else "incomplete"
+    finally:
+        if bar is not None:
+            bar.close()
+        if journal is not None:
+            journal.close()
+        if out is not None:
+            _write_summary(paths, manifest, rows, order, status if status != "running" else "interrupted",
+                           failed, time.perf_counter() - start)
+    summary = _summary(manifest, rows, order, status, failed, time.perf_counter() - start)
+    summary["files"] = [str(p) for p in paths.values()]
+    return summary
+
+
+def _summary(manifest, rows, order, status, failed, wall):
+    done = [rows[k] for k in order if k in rows]
+    return {"manifest": manifest, "status": status, "n_runs": len(order), "n_done": len(done),
+            "n_solver_errors": sum(1 for r in done if r.get("error")), "failed": failed, "wall_s": wall,
+            "rows": done}
+
+
+def _write_summary(paths, manifest, rows, order, status, failed, wall):
+    summary = _summary(manifest, rows, order, status, failed, wall)
+    summary["files"] = [str(p) for p in paths.values()]
+    _fsync_write(paths["json"], (json.dumps(summary, indent=1) + "\n").encode())
+
+
+# -- command line -----------------------------------------------------------------------------------------
+def add_sweep_parser(sub):
+    """The ``sweep`` subcommand on the CLI's subparsers."""
+    from .scenario import PRESETS, RECONTACT
+
+    def positive_int(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+        return value
+
+    p = sub.add_parser(
+        "sweep", help="a speed sweep: one crossing per alpha (and re-contact treatment), parallel, resumable",
+        description="Run one crossing per alpha in START:STOP:STEP (and per --recontact treatment) in parallel; "
+        "results are appended to DIR/sweep.csv (sorted by treatment, then alpha), DIR/sweep.jsonl (journal, "
+        "read by --resume) and DIR/sweep.json (summary).  With --preset, alpha is the paper's speed ratio "
+        "v pi/(omega_1 l); with SCENARIO.toml it sets the group's (initial) speed v = alpha omega_1 L1 / pi, "
+        "omega_1 being the bridge's first natural frequency and L1 its first span (put the file before "
+        "--recontact).  Exit code 0: all runs done; 1: a run failed or the solver stopped one (its row has "
+        "the error; runs that failed otherwise are retried by --resume); 2: bad input.")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml", help="a scenario file (instead of --preset)")
+    p.add_argument("--preset", choices=PRESETS, default=None)
+    p.add_argument("--alpha", type=parse_alpha, required=True, metavar="START:STOP:STEP",
+                   help="speed ratios START, START+STEP, ... up to STOP (inclusive), e.g. 0.05:1:0.05")
+    p.add_argument("--recontact", choices=RECONTACT, nargs="+", default=None, metavar="T",
+                   help=f"re-contact treatment(s), one run per alpha each ({', '.join(RECONTACT)}; "
+                   "default: the scenario's, 'impact' for a preset)")
+    p.add_argument("--solver", choices=("cosim", "monolithic"), default=None,
+                   help="cosim (FMUs, reused between runs; default) or monolithic")
+    p.add_argument("--steps", type=positive_int, default=None, help="time steps over each crossing")
+    p.add_argument("--modes", type=positive_int, default=None, help="bridge modes")
+    p.add_argument("--workers", dest="sweep_workers", type=positive_int, default=None, metavar="N",
+                   help="worker processes of --executor process (default 2)")
+    p.add_argument("--out", dest="sweep_out", default="sweep", metavar="DIR",
+                   help="output folder (default sweep/)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the sweep in DIR: runs already done are skipped")
+    p.add_argument("--json", action="store_true", help="print the summary (all rows) as JSON")
+    p.add_argument("--executor", choices=EXECUTORS, default="process",
+                   help="process (a local process pool, default) or dask (a dask.distributed cluster)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="dask scheduler address for --executor dask (e.g. tcp://10.0.0.1:8786)")
+    return p
+
+
+def cmd_sweep(args) -> int:
+    from .cli import UsageError
+
+    if args.scenario is not None and args.preset is not None:
+        raise UsageError("give --preset NAME or SCENARIO.toml, not both")
+    if args.scenario is None and args.preset is None:
+        raise UsageError("give a scenario: --preset NAME or SCENARIO.toml")
+    if args.executor == "dask" and not args.scheduler:
+        raise UsageError("argument --scheduler: --executor dask needs --scheduler ADDRESS")
+    if args.executor != "dask" and args.scheduler:
+        raise UsageError("argument --scheduler: only with --executor dask")
+    workers = args.sweep_workers or getattr(args, "workers", None) or 2
+    try:
+        spec = build_spec(preset=args.preset, path=args.scenario, alphas=args.alpha, treatments=args.recontact,
+                          solver=args.solver, steps=args.steps, n_modes=args.modes)
+        summary = run_sweep(spec, args.sweep_out, workers=workers, executor=args.executor,
+                            scheduler=args.scheduler, resume=args.resume)
+    except SweepError as exc:
+        raise UsageError(str(exc)) from None
+    except KeyboardInterrupt:
+        print(f"vbi-cosim: sweep interrupted; continue it with --resume --out {args.sweep_out}", file=sys.stderr)
+        return 130
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{'alpha':>8} {'recontact':>10} {'D_d':>8} {'D_m':>8} {'min pc/W':>9} {'sep':>4}")
+        for row in summary["rows"]:
+            if row.get("error"):
+                print(f"{row['alpha']:8.4g} {row['recontact']:>10}  {row['error']}")
+            else:
+                print(f"{row['alpha']:8.4g} {row['recontact']:>10} {row['Dd']:8.4f} {row['Dm']:8.4f} "
+                      f"{row['min_contact_force_ratio']:9.4f} {row['n_separations']:4d}")
+        print(f"{summary['n_done']}/{summary['n_runs']} runs in {summary['wall_s']:.1f} s; "
+              f"files in {args.sweep_out}/", file=sys.stderr)
+    for f in summary["failed"]:
+        print(f"vbi-cosim: run alpha = {f['alpha']:g}, recontact = {f['recontact']} failed: {f['error']}",
+              file=sys.stderr)
+    if summary["failed"]:
+        print(f"vbi-cosim: {len(summary['failed'])} run(s) not done; retry them with --resume "
+              f"--out {args.sweep_out}", file=sys.stderr)
+        return 1
+    return 1 if summary["n_solver_errors"] else 0

@@ -1,0 +1,144 @@
+"""End to end: the default command (``vbi-cosim`` = the reproduction) on the quick grid writes
+every figure, the figures show exactly the CSV/JSON numbers, and ``vbi-cosim plot`` redraws
+the same files from them."""
+import json
+import os
+
+import numpy as np
+import pytest
+
+from master.cli import main
+from master.figures import FIGURES, draw_all, read_history_csv, read_results, read_sweep_csv
+from master.cosim import solve_cosim
+from master.monolithic import solve
+from master.reproduce import HISTORY_ALPHA, QUICK_SWEEPS
+from master.scenario import paper_scenario
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    out = tmp_path_factory.mktemp("results")
+    assert main(["--out", str(out), "--quick", "--workers", "1"]) == 0
+    with open(out / "summary.json") as fh:
+        summary = json.load(fh)
+    return out, summary
+
+
+def test_every_figure_is_written(results):
+    import matplotlib.image as mpimg
+
+    out, summary = results
+    for name in FIGURES:
+        path = out / name
+        assert path.is_file() and path.read_bytes()[:8] == PNG, name
+        image = mpimg.imread(path)
+        assert image.ndim == 3 and image.shape[0] > 200 and image.shape[1] > 300, name
+        assert image[..., :3].std() > 0.05, f"{name} is blank"
+    listed = {os.path.basename(f) for f in summary["files"]}
+    assert listed == {p.name for p in out.iterdir()}          # every file listed, nothing else written
+    assert set(FIGURES) <= listed and "summary.json" in listed
+
+
+def test_csv_equals_summary_json(results):
+    out, summary = results
+    assert set(summary["sweeps"]) == set(QUICK_SWEEPS)
+    for name, (rough, alphas, treatments) in QUICK_SWEEPS.items():
+        rows = read_sweep_csv(out / f"{name}.csv")
+        assert [(r["recontact"], r["alpha"]) for r in rows] == [(t, float(a)) for t in treatments for a in alphas]
+        as_json = [{k: v for k, v in row.items() if k != "wall_s"} for row in summary["sweeps"][name]]
+        assert rows == [{k: (list(map(list, v)) if k == "separations" else v) for k, v in r.items()} for r in as_json]
+
+
+def test_numbers_are_the_solvers(results):
+    """A sweep row and a history re-computed directly: bit for bit the files' numbers."""
+    out, summary = results
+    row = next(r for r in summary["sweeps"]["fig13-16_rough"] if r["alpha"] == 0.7 and r["recontact"] == "no-impact")
+    r = solve_cosim(paper_scenario(0.7, rough=True, recontact="no-impact"))   # the default solver
+    assert (row["Dd"], row["Dm"], row["min_contact_force_ratio"]) == (r.Dd, r.Dm, r.min_contact_force_ratio)
+    assert row["separations"] == [[s["xi_start"], s["xi_end"]] for s in r.separations] and row["n_separations"] == 2
+    h = solve_cosim(paper_scenario(HISTORY_ALPHA, rough=True, recontact="ignore"))
+    back = read_history_csv(out / "fig10-11_history_ignore.csv")
+    for name in ("t", "w", "M", "pc", "y1", "y2", "x", "mode"):
+        np.testing.assert_array_equal(back[name], getattr(h, name), err_msg=name)
+    meta = summary["histories"]["ignore"]
+    assert (meta["Dd"], meta["length"], meta["crossing_time"]) == (h.Dd, h.length, h.crossing_time)
+
+
+def test_paper_statements_on_the_quick_grid(results):
+    """No separation at alpha = 0.55, separation at 0.64 and 0.7 (NOTES.md section 1)."""
+    _, summary = results
+    rows = {(r["recontact"], r["alpha"]): r for r in summary["sweeps"]["fig13-16_rough"]}
+    for treatment in ("no-impact", "impact"):
+        assert rows[treatment, 0.55]["n_separations"] == 0
+        assert rows[treatment, 0.64]["n_separations"] > 0 and rows[treatment, 0.7]["n_separations"] > 0
+    assert all(r["n_separations"] == 0 for r in summary["sweeps"]["fig07-08_rough"])
+    assert rows["impact", 0.64]["n_impacts"] == len(summary["fig12_velocity"]) == 3
+
+
+def test_figures_show_the_files_numbers(results, tmp_path):
+    out, summary = results
+    drawn = {}
+    draw_all(tmp_path, read_results(out), record=drawn)
+    assert set(drawn) == set(FIGURES)
+    sweeps = summary["sweeps"]
+    for key, names in (("fig05-08_smooth", ("fig05_Dd_smooth.png", "fig06_Dm_smooth.png")),
+                       ("fig07-08_rough", ("fig07_Dd_rough.png", "fig08_Dm_rough.png"))):
+        for qty, name in zip(("Dd", "Dm"), names):
+            (line,) = drawn[name]
+            np.testing.assert_array_equal(line["x"], [r["alpha"] for r in sweeps[key]])
+            np.testing.assert_array_equal(line["y"], [r[qty] for r in sweeps[key]])
+    rows = sweeps["fig13-16_rough"]
+    for qty, name in (("Dd", "fig13_Dd_separation.png"), ("Dm", "fig14_Dm_separation.png")):
+        lines = drawn[name]
+        assert len(lines) == 3
+        for line, treatment in zip(lines, ("ignore", "no-impact", "impact")):
+            np.testing.assert_array_equal(line["y"], [r[qty] for r in rows if r["recontact"] == treatment])
+    for treatment, name in (("no-impact", "fig15_separation_no_impact.png"), ("impact", "fig16_separation_impact.png")):
+        segments = [(tuple(line["x"]), line["y"][0]) for line in drawn[name]]
+        assert segments == [(tuple(s), r["alpha"]) for r in rows if r["recontact"] == treatment
+                            for s in r["separations"]]
+        assert segments, name
+    v = paper_scenario(0.64, rough=True).vehicles[0]
+    W = (v.M1 + v.M2) * 9.81     # the paper's force ratio is p_c / ((m1 + m2) g)
+    for line, treatment in zip(drawn["fig11_contact_force.png"], ("ignore", "no-impact", "impact")):
+        h = read_history_csv(out / summary["histories"][treatment]["file"])
+        t, step = h["t"], summary["histories"][treatment]["crossing_time"] / 200
+        k = np.round(t / step)
+        grid = (np.abs(t - k * step) <= 1e-6 * step) & np.r_[True, k[1:] != k[:-1]]
+        on = grid & (h["x"][0] >= 0) & (h["mode"][0] != 4)
+        assert on.sum() >= 195   # a grid point inside an impact phase or at the exit instant is not sampled
+        np.testing.assert_array_equal(line["x"], h["x"][0, on] / 25.0)
+        np.testing.assert_allclose(line["y"], h["pc"][0, on] / W, rtol=1e-15)
+    first = summary["histories"]["impact"]["impacts"][0]
+    (line,) = drawn["fig10_force_at_impact.png"]
+    assert line["x"][0] <= first["t"] <= line["x"][-1]
+    (pulse,) = drawn["fig09_impact_pulse.png"]
+    weight = W
+    assert pulse["y"].max() == pytest.approx(first["p_im"] / weight) and pulse["y"][0] == 0.0
+    assert pulse["y"][-1] == pytest.approx(first["p_c0"] / weight)
+    after, before = drawn["fig12_velocity_distribution.png"]
+    mid = min(summary["fig12_velocity"], key=lambda v: abs(v["xi"] - 0.5))
+    np.testing.assert_array_equal(after["y"], mid["after"])
+    np.testing.assert_array_equal(before["y"], mid["before"])
+
+
+def test_plot_redraws_the_same_files(results, tmp_path, capsys):
+    out, _ = results
+    capsys.readouterr()
+    assert main(["plot", str(out), "--dest", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out.split()
+    assert sorted(os.path.basename(p) for p in printed) == sorted(FIGURES)
+    for name in FIGURES:
+        assert (tmp_path / name).read_bytes() == (out / name).read_bytes(), name
+
+
+def test_plot_bad_folder_is_one_line(tmp_path, capsys):
+    assert main(["plot", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"vbi-cosim: error: result_dir = {str(tmp_path)!r}: no summary.json")
+    (tmp_path / "summary.json").write_text(json.dumps({"sweeps": {"fig05-08_smooth": []}}))
+    assert main(["plot", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "fig05-08_smooth.csv" in err[0]
