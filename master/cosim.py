@@ -270,13 +270,7 @@ class CosimSystem:
             raise ParameterError("scheme", scheme, f"must be one of {', '.join(SCHEMES)}")
         if not (tol > 0 and np.isfinite(tol)):
             raise ParameterError("coupling_tol", tol, "must be a positive number")
-        if scheme != "implicit" and scenario.contact == "rigid" and not allow_unstable:
-            raise ParameterError("scheme", scheme, "an explicit scheme on rigid contact is the added-mass "
-                                 "instability (NOTES.md section 4): use 'implicit', or compliant contact")
-        for s in range(len(scenario.vehicles)):
-            if scenario.treatment(s) == "plastic":
-                raise ParameterError("recontact", "plastic", "not available with the co-simulation solver; "
-                                     "use 'impact' (its small-dt limit) or --solver monolithic")
+        _check_cosim_scenario(scenario, scheme, allow_unstable)
         self.scenario, self.scheme, self.tol, self.max_iter = scenario, scheme, tol, max_iter
         self.allow_unstable = allow_unstable      # for reconfigure
         self.acceleration = make_accelerator(acceleration)
@@ -427,9 +421,7 @@ class CosimSystem:
                           w=np.zeros(n_mon), M=np.zeros(n_mon))
 
     def enter_and_leave(self, state, tol):
-        t = state.t
-        entering = np.flatnonzero((state.mode == AHEAD) & (self.t_enter <= t + tol))
-        leaving = np.flatnonzero((state.mode != GONE) & (state.mode != AHEAD) & (self.t_leave <= t + tol))
+        entering, leaving = self.reference.arrivals(state, tol)
         if not (len(entering) or len(leaving)):
             return state
         mode, F = state.mode.copy(), state.F.copy()

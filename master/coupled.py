@@ -136,12 +136,19 @@ class CoupledSystem:
         """Sorted entry and exit times of all vehicles (s)."""
         return np.unique(np.concatenate([self.t_enter, self.t_leave]))
 
+    def arrivals(self, state: State, tol: float):
+        """Indices of the vehicles reaching the bridge, and of those reaching its far end, at
+        ``state.t`` (within ``tol`` s)."""
+        t = state.t
+        entering = np.flatnonzero((state.mode == AHEAD) & (self.t_enter <= t + tol))
+        leaving = np.flatnonzero((state.mode != GONE) & (state.mode != AHEAD) & (self.t_leave <= t + tol))
+        return entering, leaving
+
     def enter_and_leave(self, state: State, tol: float) -> State:
         """Vehicles reaching the bridge at ``state.t`` come on in static equilibrium, wheel on
         the deck; those reaching its far end leave it.  Re-equilibrates if anything changed."""
         t = state.t
-        entering = np.flatnonzero((state.mode == AHEAD) & (self.t_enter <= t + tol))
-        leaving = np.flatnonzero((state.mode != GONE) & (state.mode != AHEAD) & (self.t_leave <= t + tol))
+        entering, leaving = self.arrivals(state, tol)
         if not (len(entering) or len(leaving)):
             return state
         mode, F = state.mode.copy(), state.F.copy()

@@ -547,16 +547,8 @@ def _write_summary(paths, manifest, rows, order, status, failed, wall):
 # -- command line -----------------------------------------------------------------------------------------
 def add_sweep_parser(sub):
     """The ``sweep`` subcommand on the CLI's subparsers."""
+    from .cli import _positive_int as positive_int
     from .scenario import PRESETS, RECONTACT
-
-    def positive_int(text):
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-        return value
 
     p = sub.add_parser(
         "sweep", help="a speed sweep: one crossing per alpha (and re-contact treatment), parallel, resumable",
