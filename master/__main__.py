@@ -1,3 +1,3 @@
-from master.cli import main
+from master.cli import entry
 
-raise SystemExit(main())
+entry()

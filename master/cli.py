@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 
 from master.errors import PARAMETER_ERRORS
@@ -203,6 +204,16 @@ def cmd_plot(args):
     for path in files:
         print(path)
     return 0
+
+
+def entry():
+    """The console script: ``main``, then an exit that does not run the interpreter's
+    finalisers (pythonfmu's and OpenBLAS's exit handlers have aborted finished processes
+    here); everything is written and flushed first, so the exit code is main's."""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def main(argv=None) -> int:

@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import BSpline, make_smoothing_spline
 
 from .errors import ParameterError, check_finite, check_nonnegative, check_positive
 
@@ -354,7 +353,11 @@ class Profile:
         set_(self, "x", x)
         set_(self, "r", r)
         try:
-            spline: BSpline = make_smoothing_spline(x, r, lam=self.smoothing)
+            # imported here: scipy.interpolate loaded in an FMU crashes the ecos host when it
+            # finalises the embedded interpreter (measured: 12 of 12 runs); most bridges need none
+            from scipy.interpolate import make_smoothing_spline
+
+            spline = make_smoothing_spline(x, r, lam=self.smoothing)
         except ValueError as exc:  # e.g. an ill-conditioned system for nearly coincident x
             raise ParameterError("profile", self.source or f"{x.size} samples", f"no smoothing spline: {exc}") from None
         set_(self, "_splines", (spline, spline.derivative(1), spline.derivative(2)))

@@ -1,0 +1,523 @@
+"""Both FMUs in hosts other than our own master: libcosim (a C++ fixed-step master, run
+in-process through libcosimpy), the ecos CLI (a non-Python host, from ecospy) and fmpy with
+both FMUs and several instances in one process.
+
+1. libcosim couples bridge and vehicle (compliant contact) over the paper crossing; the
+   result agrees with the monolithic solver under the same contact model, and the
+   difference is first order in the step, as the Jacobi exchange predicts.
+2. ecos runs each FMU alone (exit code 0, the expected CSV columns, the numbers of
+   fmpy.simulate_fmu to the CSV's 6 decimals) and the coupled pair from an SSP (the numbers
+   of libcosim).
+3. One fmpy process holds the bridge and two vehicle instances, couples them like libcosim,
+   then instantiates and frees the vehicle and the bridge FMU 200 times each, alternating,
+   and exits with code 0.  It runs in a subprocess (this file as a script), so a crash,
+   including one in the interpreter's exit, fails the test instead of killing pytest, and the
+   ~400 sys.path entries that pythonfmu adds (one per instantiate) stay out of pytest.
+"""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import time
+import zipfile
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:   # build_fmus.py lives at the top of the repository
+    sys.path.insert(0, str(ROOT))
+import build_fmus  # noqa: E402
+from master.monolithic import solve  # noqa: E402
+from master.scenario import paper_scenario  # noqa: E402
+from vbi_vehicle.tyre import Tyre  # noqa: E402
+
+NS = 1_000_000_000      # libcosim counts time in nanoseconds
+ALPHA = 0.5             # the paper crossing: paper_scenario(0.5)
+STEPS = (200, 400, 800)  # libcosim step counts over the crossing (the order study)
+FINE = STEPS[-1]
+
+# Tyre: linear, static deflection 0.5 mm: k_t = 20 (M1+M2) g / 0.01 = 2.45e9 N/m.
+#
+# libcosim's fixed-step master is Jacobi: every coupling variable reaches the other FMU one
+# macro step late (the vehicle rides the deck surface of the previous step end, the deck
+# carries the tyre force of the previous step end).  The tyre force is therefore explicit
+# in the deck motion, and the wheel-on-tyre mode, which the monolithic solver integrates
+# implicitly, is only integrated well while the step resolves it: omega_t h small, with
+# omega_t = sqrt(k_t / M1) = 313 rad/s here (about 9 times the bridge's first frequency,
+# 35.3 rad/s), so omega_t h = 0.28 at 200 steps and 0.07 at 800.  Measured: with this tyre
+# all three step counts are in the asymptotic first-order range.  A stiffer tyre, 100 W/0.01
+# (omega_t h = 0.62 at 200 steps), makes the 200-step coupling unstable: the lagged force
+# pumps energy into the wheel, which chatters on the deck (contact force 0 in 54% of the
+# steps, peaks of 12 W; D_d 7% off); the unilateral tyre keeps it bounded.  A softer one,
+# 5 W/0.01, gives about the same errors (1.16e-2, 2.86e-3 at 200, 800 steps).
+TYRE_DEFLECTION = 0.01 / 20.0   # m under the axle load
+
+
+def scenario(steps=STEPS[0]):
+    """paper_scenario(0.5) with compliant contact on the linear tyre; ``steps`` per crossing."""
+    sc = paper_scenario(ALPHA)
+    vehicle = sc.vehicles[0]
+    weight = (vehicle.M1 + vehicle.M2) * sc.g
+    return sc.with_(contact="compliant", tyre=Tyre("linear", weight / TYRE_DEFLECTION), steps=steps)
+
+
+def _csv(values):
+    return ", ".join(repr(float(v)) for v in values)
+
+
+def fmu_parameters(sc):
+    """(bridge, vehicle) start values of the FMUs for Scenario ``sc``: the same physics and
+    integrator as the monolithic solver.  The vehicle starts at x0 = 0, where the paper's
+    vehicle enters the deck at t = 0."""
+    beam, vehicle, speed = sc.beam, sc.vehicles[0], sc.speed
+    assert vehicle.offset == 0.0 and speed.x0 == 0.0 and sc.tyre.law == "linear"
+    bridge = dict(spans=_csv(beam.spans), EI=_csv(beam.EI), rhoA=_csv(beam.rhoA), left_end=beam.left,
+                  right_end=beam.right, n_modes=int(sc.n_modes), damping=float(sc.damping),
+                  integrator=sc.integrator, theta=float(sc.theta))
+    weight = (vehicle.M1 + vehicle.M2) * sc.g
+    # the bridge's inputs at t0, consistent with the vehicle's initial outputs
+    bridge.update(x_1=0.0, v_1=float(speed.v0), a_1=float(speed.a), F_1=float(weight))
+    veh = dict(M1=float(vehicle.M1), M2=float(vehicle.M2), k=float(vehicle.k), c=float(vehicle.c), g=float(sc.g),
+               v0=float(speed.v0), a0=float(speed.a), x0=0.0, contact="compliant", tyre_law="linear",
+               tyre_k=float(sc.tyre.stiffness), tyre_c=float(sc.tyre.damping),
+               integrator=sc.integrator, theta=float(sc.theta))
+    return bridge, veh
+
+
+# (from, output, to, input): p_c -> F_1, the deck surface back, and the axle's kinematics.
+# x_1, v_1, a_1 are step-START values for the bridge; with Jacobi exchange the vehicle's
+# output at the previous step end is exactly the current step's start.  F_1, u, ud, udd are
+# step-END values for their FMUs, so they lag one step: the first-order coupling error.
+CONNECTIONS = [("vehicle", "p_c", "bridge", "F_1"), ("vehicle", "x", "bridge", "x_1"),
+               ("vehicle", "v", "bridge", "v_1"), ("vehicle", "a", "bridge", "a_1"),
+               ("bridge", "u_1", "vehicle", "u"), ("bridge", "ud_1", "vehicle", "ud"),
+               ("bridge", "udd_1", "vehicle", "udd")]
+RECORDED = {"bridge": ("w_1", "M_1"), "vehicle": ("p_c", "y1", "x")}
+
+
+def step_ns(sc, steps):
+    """libcosim's step in whole nanoseconds (the monolithic step is T/steps exactly; the
+    rounding, < 0.5 ns of 0.22-0.89 ms, moves the histories by ~1e-6 relative)."""
+    return round(sc.crossing_time / steps * NS)
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory):
+    return build_fmus.build(tmp_path_factory.mktemp("host_fmus"), axles=1)
+
+
+# -- 1. libcosim ------------------------------------------------------------------------
+def libcosim_crossing(fmus, steps):
+    """The paper crossing under libcosim's fixed-step master; histories after each step."""
+    pytest.importorskip("libcosimpy", reason="libcosimpy is not installed: pip install -e '.[test]'")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.WARNING)
+    sc = scenario(steps)
+    params = dict(zip(("bridge", "vehicle"), fmu_parameters(sc)))
+    ex = CosimExecution.from_step_size(step_size=step_ns(sc, steps))
+    index, refs = {}, {}
+    for name, fmu in (("bridge", fmus["VbiBridge"]), ("vehicle", fmus["VbiVehicle"])):
+        index[name] = ex.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name=name))
+        refs[name] = {v.name.decode(): v.reference for v in ex.slave_variables(index[name])}
+        for var, value in params[name].items():
+            setter = (ex.string_initial_value if isinstance(value, str) else
+                      ex.integer_initial_value if isinstance(value, int) else ex.real_initial_value)
+            assert setter(index[name], refs[name][var], value), (name, var)
+    for a, out, b, inp in CONNECTIONS:
+        assert ex.connect_real_variables(index[a], refs[a][out], index[b], refs[b][inp]) is not None
+    last = CosimObserver.create_last_value()
+    ex.add_observer(last)
+    rows, t = [], []
+    for k in range(steps):
+        assert ex.step(1), f"libcosim step {k + 1} failed (an FMU discarded it)"
+        t.append(ex.status().current_time / NS)
+        rows.append([v for name, names in RECORDED.items()
+                     for v in last.last_real_values(index[name], [refs[name][n] for n in names])])
+    errors = [last.last_string_values(index[name], [refs[name]["error"]])[0].decode() for name in index]
+    del ex
+    out = dict(zip([n for names in RECORDED.values() for n in names], np.array(rows).T))
+    return dict(out, t=np.array(t), errors=errors, h=step_ns(sc, steps) / NS)
+
+
+@pytest.fixture(scope="module")
+def crossing(fmus):
+    """crossing(steps) -> (libcosim histories, monolithic Result), computed once each."""
+    cache = {}
+
+    def get(steps):
+        if steps not in cache:
+            cosim = libcosim_crossing(fmus, steps)
+            mono = solve(scenario(steps))
+            cache[steps] = (cosim, mono)
+        return cache[steps]
+
+    return get
+
+
+def deviation(cosim, mono):
+    """(max |w_cosim - w_mono| / max |w_mono| at mid-span over the steps, relative D_d error)."""
+    _, first = np.unique(mono.t, return_index=True)   # switch instants are recorded twice
+    w_mono = mono.w[0][first]
+    assert len(w_mono) == len(cosim["w_1"]) + 1       # t0 plus one value per step
+    history = np.max(np.abs(cosim["w_1"] - w_mono[1:])) / np.max(np.abs(w_mono))
+    Dd = np.max(-cosim["w_1"]) / mono.static_w[0]    # the same static reference W l^3 / 48 EI
+    return history, abs(Dd - mono.Dd) / mono.Dd
+
+
+def test_libcosim_runs_the_paper_crossing(crossing):
+    cosim, mono = crossing(FINE)
+    assert cosim["errors"] == ["", ""]
+    np.testing.assert_allclose(cosim["t"], np.arange(1, FINE + 1) * cosim["h"], rtol=0, atol=1e-12)
+    sc = scenario(FINE)
+    np.testing.assert_allclose(cosim["x"], sc.speed.v0 * cosim["t"], rtol=1e-12, atol=1e-12)
+    assert cosim["x"][-1] == pytest.approx(sc.beam.length, rel=1e-5)   # the axle reached the far end
+    weight = (sc.vehicles[0].M1 + sc.vehicles[0].M2) * sc.g
+    assert 0.5 * weight < cosim["p_c"].min() < weight < cosim["p_c"].max() < 1.5 * weight   # it stays on
+    assert mono.Dd > 1.4 and not mono.separations
+
+
+def test_libcosim_agrees_with_monolithic_at_the_fine_step(crossing):
+    history, Dd = deviation(*crossing(FINE))
+    # measured at 800 steps: history 2.72e-3, D_d 1.80e-3 (relative); bounds ~2x that
+    assert history < 5.5e-3
+    assert Dd < 3.6e-3
+
+
+def test_libcosim_coupling_error_is_first_order(crossing):
+    """Jacobi lags each coupling variable by one step: the error vs the monolithic solver
+    (same contact model, integrator and step) is O(h), so 4x more steps give ~4x less.
+    Measured: history 1.33e-2, 5.66e-3, 2.72e-3 (order 1.14); D_d 8.55e-3, 3.76e-3, 1.80e-3
+    (order 1.12) at 200, 400, 800 steps."""
+    errors = np.array([deviation(*crossing(n)) for n in STEPS])    # (steps, [history, Dd])
+    for j, what in enumerate(("history", "D_d")):
+        order = -np.polyfit(np.log(STEPS), np.log(errors[:, j]), 1)[0]
+        assert 0.7 < order < 1.5, f"{what}: fitted order {order:.2f}, errors {errors[:, j]}"
+        ratio = errors[0, j] / errors[-1, j]
+        assert 4.0**0.7 < ratio < 4.0**1.5, f"{what}: 4x more steps reduced the error {ratio:.2f}x"
+
+
+# -- 2. the ecos CLI -----------------------------------------------------------------------
+HALF_UNIT = 0.5e-6 * (1 + 1e-9)   # ecos prints Reals with %f: rounding to 6 decimals
+HINT_SIGSEGV = ("ecos died with SIGSEGV.  Known cause: a pythonfmu 0.7.0 FMU that imports "
+                "scipy.interpolate (vbi_bridge/roughness.py does, at module level) crashes the "
+                "embedded interpreter in Py_FinalizeEx when ecos unloads it, after the CSV is "
+                "written.  Importing make_smoothing_spline lazily, inside Profile, avoids it.")
+
+
+class Ecos:
+    def __init__(self, exe, env):
+        self.exe, self.env = exe, env
+
+    def run(self, target, h, stop):
+        """Simulate ``target`` (an .fmu or .ssp in its folder), parameter set 'initialValues'
+        if it is an SSP; returns (completed process, its log text, CSV header, CSV rows)."""
+        assert stop / h >= 10 - 1e-9, "ecos dies with SIGFPE with fewer than 10 steps"
+        csv = target.with_suffix(".csv")
+        csv.unlink(missing_ok=True)
+        cmd = [str(self.exe), "simulate", "--path", target.name, "--stepSize", repr(h), "--stopTime", repr(stop),
+               "-l", "debug", "--debugLogging"]   # FMU messages appear only with both
+        if target.suffix == ".ssp":
+            cmd += ["--parameterSet", "initialValues"]
+        proc = subprocess.run(cmd, cwd=target.parent, env=self.env, capture_output=True, text=True, timeout=300)
+        log = proc.stdout + proc.stderr
+        assert proc.returncode == 0, (f"ecos exit code {proc.returncode}"
+                                      + (f"\n{HINT_SIGSEGV}" if proc.returncode in (-11, 139) else "")
+                                      + f"\n{log[-2000:]}")
+        # ecos ignores FMU statuses (rc 0 on Discard): the log is where they show
+        for status in ("fmi2Error", "fmi2Fatal", "fmi2Discard"):
+            assert status not in log, log[-2000:]
+        assert csv.is_file(), log[-2000:]
+        lines = csv.read_text().splitlines()
+        header = lines[0].split(", ")   # fields are separated by comma AND space
+        rows = [line.split(", ") for line in lines[1:]]
+        assert all(len(r) == len(header) for r in rows), "a CSV row does not match the header"
+        return proc, log, header, rows
+
+
+@pytest.fixture(scope="module")
+def ecos(tmp_path_factory):
+    """The ecos binary of ecospy, ready to run pythonfmu FMUs, or a skip that says why not."""
+    ecospy = pytest.importorskip("ecospy", reason="ecospy is not installed: pip install -e '.[test]'")
+    source = Path(ecospy.__file__).parent / "binaries" / "ecos"
+    if not source.is_file():
+        pytest.skip(f"ecospy ships no Linux ecos binary at {source}")
+    exe = tmp_path_factory.mktemp("ecos_bin") / "ecos"
+    shutil.copy2(source, exe)   # the wheel ships it without the exec bit; site-packages stays untouched
+    exe.chmod(0o755)
+    # The FMU's .so has no NEEDED entry for libpython: the host must provide the interpreter,
+    # and it must be this one (its numpy/scipy); Debian's own libpython is another Python.
+    libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
+    libpython = Path(libdir or "", soname or "")
+    if not (libdir and soname and libpython.is_file() and ".so" in soname):
+        pytest.skip(f"this Python has no shared libpython ({libpython}): ecos needs one to run pythonfmu FMUs")
+    # The embedded interpreter starts from the base prefix, not the venv: give it our packages.
+    env = dict(os.environ, LD_PRELOAD=str(libpython), PYTHONPATH=sysconfig.get_paths()["purelib"])
+    probe = subprocess.run([str(exe), "--version"], env=env, capture_output=True, text=True, timeout=60)
+    if probe.returncode != 0:
+        pytest.skip(f"the ecos binary cannot start (exit code {probe.returncode}): "
+                    f"{(probe.stderr or probe.stdout).strip()[:300]}; it needs libtbb.so.12 "
+                    f"(apt-get install libtbb12, which .ci/run does)")
+    return Ecos(exe, env)
+
+
+def _ssv(value):
+    if isinstance(value, int):
+        return f'<ssv:Integer value="{value}"/>'
+    if isinstance(value, float):
+        return f'<ssv:Real value="{value!r}"/>'
+    return f"<ssv:String value={quoteattr(value)}/>"
+
+
+def write_ssp(path, components, connections=()):
+    """A minimal SSP: components {instance: (fmu, {variable: value})}, each with a parameter
+    set 'initialValues' (the only way to give ecos start values), and real connections."""
+    connectors = {name: [] for name in components}
+    for a, out, b, inp in connections:
+        connectors[a].append((out, "output"))
+        connectors[b].append((inp, "input"))
+    elements = []
+    for name, (_, values) in components.items():
+        conns = "".join(f'<ssd:Connector name="{n}" kind="{k}"><ssc:Real/></ssd:Connector>' for n, k in connectors[name])
+        params = "".join(f'<ssv:Parameter name="{n}">{_ssv(v)}</ssv:Parameter>' for n, v in values.items())
+        elements.append(
+            f'<ssd:Component source="resources/{name}.fmu" name="{name}"><ssd:Connectors>{conns}</ssd:Connectors>'
+            '<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>'
+            f'<ssv:ParameterSet version="1.0" name="initialValues"><ssv:Parameters>{params}</ssv:Parameters>'
+            '</ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings></ssd:Component>')
+    links = "".join(f'<ssd:Connection startElement="{a}" startConnector="{o}" endElement="{b}" endConnector="{i}"/>'
+                    for a, o, b, i in connections)
+    ssd = ('<?xml version="1.0" encoding="UTF-8"?>\n'
+           '<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+           'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+           'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="vbi">'
+           f'<ssd:System name="vbi"><ssd:Elements>{"".join(elements)}</ssd:Elements>'
+           f'<ssd:Connections>{links}</ssd:Connections></ssd:System></ssd:SystemStructureDescription>')
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("SystemStructure.ssd", ssd)
+        for name, (fmu, _) in components.items():
+            z.write(fmu, f"resources/{name}.fmu")
+    return path
+
+
+def column(header, rows, name):
+    """A column of the ecos CSV by its header name, e.g. 'bridge::w_1[REAL]'."""
+    assert name in header, f"{name} not among the CSV columns"
+    i = header.index(name)
+    values = [r[i] for r in rows]
+    return np.array(values, dtype=float) if name.endswith(("[REAL]", "[INT]")) or name == "time" else values
+
+
+def compare_with_fmpy(header, rows, instance, result, names, h):
+    """ecos row k is the state after k steps, t = k h (ecos may write no row at the stop time)."""
+    n = len(rows)
+    assert n in (len(result) - 1, len(result))
+    np.testing.assert_allclose(column(header, rows, "time"), result["time"][:n], rtol=0, atol=1e-9 + 1e-6 * h)
+    for name in names:
+        ours, theirs = column(header, rows, f"{instance}::{name}[REAL]"), result[name][:n]
+        worst = np.max(np.abs(ours - theirs) - (HALF_UNIT + 4e-16 * np.abs(theirs)))
+        assert worst <= 0.0, f"{name}: ecos and fmpy differ beyond the CSV's rounding by {worst:.3g}"
+
+
+def test_ecos_runs_the_bridge_alone_like_fmpy(ecos, fmus, tmp_path):
+    from fmpy import simulate_fmu
+    # a fixed axle at x = 10 m under a constant 1e7 N (set once, never connected): deflections
+    # of ~0.1 m, so the CSV's 6 decimals carry 5 digits; moments ~1e7 N m carry ~13
+    values = dict(x_1=10.0, F_1=1.0e7, n_modes=6, damping=0.01, EI="4e10")
+    h, stop = 1e-3, 0.1
+    ssp = write_ssp(tmp_path / "Bridge.ssp", {"bridge": (fmus["VbiBridge"], values)})
+    _, log, header, rows = ecos.run(ssp, h, stop)
+    assert "Parameterset 'initialValues' applied to 1 instances" in log
+    names = ("w_1", "M_1", "u_1", "ud_1", "udd_1", "mobility_1")
+    for name in ("iterations", "time", "bridge::error[STR]", "bridge::n_modes[INT]", "bridge::spans[STR]",
+                 *(f"bridge::{n}[REAL]" for n in names + ("x_1", "F_1", "monitor_x_1", "w_8"))):
+        assert name in header
+    assert len(rows) >= round(stop / h)
+    assert set(column(header, rows, "bridge::error[STR]")) == {""}
+    assert set(column(header, rows, "bridge::n_modes[INT]")) == {6.0}          # the parameter set took effect
+    assert set(column(header, rows, "bridge::F_1[REAL]")) == {1.0e7}
+    assert np.max(np.abs(column(header, rows, "bridge::u_1[REAL]"))) > 0.05    # big enough for 6 decimals
+    result = simulate_fmu(str(fmus["VbiBridge"]), stop_time=stop, output_interval=h, start_values=values,
+                          output=list(names))
+    compare_with_fmpy(header, rows, "bridge", result, names, h)
+
+
+def test_ecos_runs_the_vehicle_alone_like_fmpy(ecos, fmus, tmp_path):
+    from fmpy import simulate_fmu
+    # free flight: released at t0 from static equilibrium (mode 2), the wheel drops ~0.25 m
+    values = dict(mode=2, M2=8.0e4, v0=25.0, x0=-3.0)
+    h, stop = 2e-3, 0.2
+    ssp = write_ssp(tmp_path / "Vehicle.ssp", {"vehicle": (fmus["VbiVehicle"], values)})
+    _, log, header, rows = ecos.run(ssp, h, stop)
+    assert "Parameterset 'initialValues' applied to 1 instances" in log
+    names = ("y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "p_c", "x", "v", "gap")
+    for name in ("iterations", "time", "vehicle::error[STR]", "vehicle::mode[INT]", "vehicle::in_contact[INT]",
+                 "vehicle::contact[STR]", *(f"vehicle::{n}[REAL]" for n in names + ("u", "M2"))):
+        assert name in header
+    assert len(rows) >= round(stop / h)
+    assert set(column(header, rows, "vehicle::error[STR]")) == {""}
+    assert set(column(header, rows, "vehicle::in_contact[INT]")) == {0.0}
+    assert set(column(header, rows, "vehicle::M2[REAL]")) == {8.0e4}
+    assert np.all(column(header, rows, "vehicle::p_c[REAL]") == 0.0)
+    assert column(header, rows, "vehicle::y1[REAL]")[-1] < -0.2
+    result = simulate_fmu(str(fmus["VbiVehicle"]), stop_time=stop, output_interval=h, start_values=values,
+                          output=list(names))
+    compare_with_fmpy(header, rows, "vehicle", result, names, h)
+    x = column(header, rows, "vehicle::x[REAL]")
+    np.testing.assert_allclose(x, -3.0 + 25.0 * column(header, rows, "time"), atol=1e-6)
+
+
+def test_ecos_runs_the_coupled_pair_from_an_ssp_like_libcosim(ecos, fmus, crossing, tmp_path):
+    """ecos's master exchanges like libcosim's (Jacobi), so with the same step the two
+    hosts agree to the CSV's 6 decimals (p_c ~1e6 N: ~13 digits)."""
+    steps = STEPS[0]
+    cosim, _ = crossing(steps)
+    sc = scenario(steps)
+    bridge, vehicle = fmu_parameters(sc)
+    ssp = write_ssp(tmp_path / "Vbi.ssp", {"bridge": (fmus["VbiBridge"], bridge),
+                                           "vehicle": (fmus["VbiVehicle"], vehicle)}, CONNECTIONS)
+    h = cosim["h"]   # libcosim's whole-nanosecond step, so both hosts take the same steps
+    _, log, header, rows = ecos.run(ssp, h, steps * h)
+    assert "Parameterset 'initialValues' applied to 2 instances" in log
+    assert len(rows) >= steps
+    n = min(len(rows) - 1, steps)
+    for instance, name in (("bridge", "error"), ("vehicle", "error")):
+        assert set(column(header, rows, f"{instance}::{name}[STR]")) == {""}
+    np.testing.assert_allclose(column(header, rows, "time")[1:n + 1], cosim["t"][:n], rtol=0, atol=1e-6)
+    for instance, name in (("vehicle", "p_c"), ("vehicle", "y1"), ("vehicle", "x"), ("bridge", "w_1"),
+                           ("bridge", "M_1")):
+        ours, theirs = column(header, rows, f"{instance}::{name}[REAL]")[1:n + 1], cosim[name][:n]
+        # rounding, plus the hosts' different float sums of the time (measured: < 1e-12 relative)
+        bound = HALF_UNIT + 1e-9 * np.max(np.abs(theirs))
+        assert np.max(np.abs(ours - theirs)) <= bound, (name, np.max(np.abs(ours - theirs)))
+
+
+# -- 3. one fmpy process: both FMUs, two vehicles, 200 cycles -------------------------------
+CYCLES = 200
+
+
+def fmpy_process(bridge_fmu, vehicle_fmu, steps, workdir):
+    """Run in a subprocess (``python this_file.py --fmpy-process ...``); returns a dict.
+
+    A bridge and two vehicle instances alive together: vehicle 1 coupled to the bridge as
+    libcosim couples them (Jacobi, same step), vehicle 2 its twin fed the same deck surface.
+    Then CYCLES x (instantiate, initialise, step, free) of the vehicle FMU and of the bridge
+    FMU, alternating.  fmpy 0.3.32's freeInstance also unloads the library: an FMU2Slave
+    object is never used again after it, each cycle makes a new one."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    opened = {}
+    for key, path in (("bridge", bridge_fmu), ("vehicle", vehicle_fmu)):
+        md = read_model_description(path)
+        opened[key] = (md, extract(path, os.path.join(workdir, key)), {v.name: v for v in md.modelVariables})
+
+    def make(key, name, values):
+        md, folder, var = opened[key]
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName=name)
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        put(key, fmu, values)
+        fmu.exitInitializationMode()
+        return fmu
+
+    def put(key, fmu, values):
+        var = opened[key][2]
+        for n, value in values.items():
+            setter = {"Real": fmu.setReal, "Integer": fmu.setInteger, "String": fmu.setString}[var[n].type]
+            setter([var[n].valueReference], [value])
+
+    def get(key, fmu, *names):
+        var = opened[key][2]
+        return fmu.getReal([var[n].valueReference for n in names])
+
+    def error(key, fmu):
+        return fmu.getString([opened[key][2]["error"].valueReference])[0].decode()
+
+    def close(fmu):
+        fmu.terminate()
+        fmu.freeInstance()
+
+    sc = scenario(steps)
+    bridge_values, vehicle_values = fmu_parameters(sc)
+    h_ns = step_ns(sc, steps)
+    bridge = make("bridge", "bridge", bridge_values)
+    one = make("vehicle", "vehicle1", vehicle_values)
+    two = make("vehicle", "vehicle2", vehicle_values)
+    w, pc, pc_twin = [], [], []
+    for k in range(steps):
+        x, v, a, p = get("vehicle", one, "x", "v", "a", "p_c")           # previous step's end
+        surface = dict(zip(("u", "ud", "udd"), get("bridge", bridge, "u_1", "ud_1", "udd_1")))
+        put("bridge", bridge, dict(x_1=x, v_1=v, a_1=a, F_1=p))
+        put("vehicle", one, surface)
+        put("vehicle", two, surface)
+        t, h = k * h_ns / NS, h_ns / NS                                   # libcosim's times
+        for fmu in (bridge, one, two):
+            fmu.doStep(t, h)
+        w.append(get("bridge", bridge, "w_1")[0])
+        pc.append(get("vehicle", one, "p_c")[0])
+        pc_twin.append(get("vehicle", two, "p_c")[0])
+    errors = [error("bridge", bridge), error("vehicle", one), error("vehicle", two)]
+    for fmu in (two, bridge, one):
+        close(fmu)
+
+    start, path_before = time.perf_counter(), len(sys.path)
+    vehicle_y2, bridge_w = [], []
+    for i in range(CYCLES):
+        fmu = make("vehicle", f"cycle_vehicle{i}", dict(M2=1.0e5 + 1.0e3 * (i % 2), u=0.0, ud=4e-2))
+        put("vehicle", fmu, dict(u=1e-4, ud=4e-2))
+        fmu.doStep(0.0, 1e-3)
+        vehicle_y2.append((i % 2, get("vehicle", fmu, "y2")[0]))
+        close(fmu)
+        md, folder, var = opened["bridge"]
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName=f"cycle_bridge{i}")
+        fmu.instantiate()
+        if i % 10 == 0:   # initialising computes the modes (~50 ms): now and then
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            put("bridge", fmu, dict(n_modes=2, x_1=10.0, F_1=1.0e5))
+            fmu.exitInitializationMode()
+            fmu.doStep(0.0, 1e-3)
+            bridge_w.append(get("bridge", fmu, "w_1")[0])
+            fmu.terminate()
+        fmu.freeInstance()
+    return dict(w=w, pc=pc, pc_twin=pc_twin, errors=errors, vehicle_y2=vehicle_y2, bridge_w=bridge_w,
+                cycle_seconds=time.perf_counter() - start, sys_path_growth=len(sys.path) - path_before)
+
+
+def test_both_fmus_and_two_vehicles_in_one_fmpy_process(fmus, crossing, tmp_path):
+    steps = STEPS[0]
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--fmpy-process", str(fmus["VbiBridge"]),
+           str(fmus["VbiVehicle"]), str(steps), str(tmp_path)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, f"exit code {proc.returncode}\n{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}"
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["errors"] == ["", "", ""]
+    # coupled by hand through fmpy, the pair reproduces libcosim (same scheme, same times;
+    # measured: 8e-16 and 3e-14 relative, the hosts' float sums of the time)
+    cosim, _ = crossing(steps)
+    np.testing.assert_allclose(out["w"], cosim["w_1"], rtol=0, atol=1e-11 * np.max(np.abs(cosim["w_1"])))
+    np.testing.assert_allclose(out["pc"], cosim["p_c"], rtol=0, atol=1e-11 * np.max(np.abs(cosim["p_c"])))
+    assert out["pc_twin"] == out["pc"]      # the second instance: its own state, the same numbers
+    # the cycles: every instance computed the same as the others with its parameters
+    assert len(out["vehicle_y2"]) == CYCLES and len(out["bridge_w"]) == CYCLES // 10
+    by_mass = {m: {y for mm, y in out["vehicle_y2"] if mm == m} for m in (0, 1)}
+    assert all(len(values) == 1 for values in by_mass.values()) and by_mass[0] != by_mass[1]
+    assert len(set(out["bridge_w"])) == 1 and out["bridge_w"][0] < 0.0
+    assert out["sys_path_growth"] == 2 * CYCLES   # pythonfmu: one sys.path entry per instantiate
+
+
+if __name__ == "__main__" and len(sys.argv) == 6 and sys.argv[1] == "--fmpy-process":
+    result = fmpy_process(sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5])
+    print(json.dumps(result))
