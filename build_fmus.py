@@ -70,7 +70,8 @@ def build_one(name: str, out: Path, newargs: dict, force: bool = False) -> Path:
         staged_script = Path(tmp) / f"{module}.py"
         shutil.copy2(script, staged_script)
         sys.path.insert(0, tmp)             # the builder imports the script
-        try:
+        sys.modules.pop(module, None)       # an FMU of the same content, hosted in this process,
+        try:                                # imported its own copy under this name
             built = FmuBuilder.build_FMU(staged_script, dest=out, project_files=[staged], newargs=newargs or None,
                                          canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         finally:
