@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import ctypes
 import shutil
-import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np

@@ -1,7 +1,6 @@
 """The result of a crossing: histories, magnification factors, separations and impacts."""
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -11,7 +10,7 @@ import numpy as np
 
 from vbi_bridge.static import influence_lines
 
-from .coupled import MODE_NAMES, TYRE
+from .coupled import TYRE
 
 __all__ = ["Result", "Recorder", "magnification"]
 

@@ -10,7 +10,6 @@ builder rewrites the defaults of ``__init__`` in the shipped copy of this script
 file must not start with ``from __future__`` (the builder prepends an import line), and the
 defaults of ``axles`` and ``monitors`` must stay plain literals.
 """
-import math
 
 import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
