@@ -13,9 +13,12 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import shutil
+import subprocess
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
@@ -25,6 +28,7 @@ FMUS = {  # model identifier: (slave script, bundled kernel package)
     "VbiBridge": (ROOT / "fmus" / "bridge" / "vbi_bridge_fmu.py", ROOT / "fmus" / "bridge" / "vbi_bridge"),
     "VbiVehicle": (ROOT / "fmus" / "vehicle" / "vbi_vehicle_fmu.py", ROOT / "fmus" / "vehicle" / "vbi_vehicle"),
 }
+GUARD = ROOT / "fmus" / "guard" / "fmi2_guard.c"   # the FMI front put before pythonfmu's library
 
 
 class BuildError(RuntimeError):
@@ -32,7 +36,7 @@ class BuildError(RuntimeError):
 
 
 def _sources(script: Path, package: Path):
-    files = [Path(__file__).resolve(), script]   # this builder too: it decides what is shipped
+    files = [Path(__file__).resolve(), GUARD, script]   # this builder too: it decides what is shipped
     files += sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
     return files
 
@@ -78,11 +82,78 @@ def build_one(name: str, out: Path, newargs: dict, force: bool = False) -> Path:
             while tmp in sys.path:          # the builder adds the script's folder once more
                 sys.path.remove(tmp)
             sys.modules.pop(module, None)   # else an FMU instantiated later re-runs the deleted copy
+    guard(Path(built))
     problems = validate_fmu(str(built))
     if problems:
         raise BuildError(f"{name}: fmpy validation found {len(problems)} problem(s):\n  " + "\n  ".join(problems))
     stamp.write_text(digest)
     return Path(built)
+
+
+_TYPES = {"Real": "GV_REAL", "Integer": "GV_INTEGER", "Enumeration": "GV_INTEGER", "Boolean": "GV_BOOLEAN",
+          "String": "GV_STRING"}
+
+
+def _guard_config(md, impl: str) -> str:
+    """guard_config.h: the variable table of fmi2_guard.c, indexed by value reference."""
+    by_vr = {v.valueReference: v for v in md.modelVariables}
+    rows = []
+    for vr in range(max(by_vr) + 1 if by_vr else 0):
+        v = by_vr.get(vr)
+        if v is None:
+            rows.append("    {0, 0, \"\"},")
+            continue
+        settable = v.causality == "input" or (v.causality == "parameter" and v.variability == "tunable")
+        flags = ("GV_SET_INIT | GV_SET_RUN" if settable else
+                 "GV_SET_INIT" if v.causality == "parameter" else "0")
+        rows.append(f"    {{{_TYPES[v.type]}, {flags}, {json.dumps(v.name)}}},")
+    error = next((v.valueReference for v in md.modelVariables if v.name == "error" and v.type == "String"), -1)
+    return "\n".join([f"/* written by build_fmus.py from {md.modelName}'s modelDescription.xml */",
+                      f"#define GUARD_IMPL {json.dumps(impl)}", f"#define GUARD_ERROR_VR {error}",
+                      f"#define GUARD_N_VR {len(rows)}", "static const GuardVar GUARD_VARS[] = {", *rows, "};", ""])
+
+
+def guard(fmu: Path) -> None:
+    """Put fmi2_guard (fmus/guard/README.md) in front of pythonfmu's library for this platform:
+    it becomes binaries/<platform>/<id>.so and loads pythonfmu's, renamed <id>.pythonfmu.so."""
+    import fmpy
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu))
+    ident = md.coSimulation.modelIdentifier
+    folder = f"binaries/{fmpy.platform}/"
+    lib, impl = f"{ident}{fmpy.sharedLibraryExtension}", f"{ident}.pythonfmu{fmpy.sharedLibraryExtension}"
+    if fmpy.system == "windows":
+        raise BuildError("fmi2_guard is built with a Unix C compiler: build the FMUs on Linux or macOS")
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if not cc:
+        raise BuildError("a C compiler is needed for the FMUs' FMI front (fmus/guard): install gcc or set CC")
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / "guard_config.h").write_text(_guard_config(md, impl))
+        shim = Path(tmp) / lib
+        headers = Path(fmpy.__file__).parent / "c-code"   # the standard's fmi2 headers, shipped by fmpy
+        cmd = [cc, "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror",
+               f"-I{tmp}", f"-I{headers}", "-o", str(shim), str(GUARD), "-ldl", "-lpthread"]
+        if fmpy.system == "linux":
+            cmd.insert(-3, "-Wl,-Bsymbolic")
+        try:
+            done = subprocess.run(cmd, capture_output=True, text=True)
+        except OSError as exc:
+            raise BuildError(f"cannot run the C compiler {cc!r} (CC): {exc}") from None
+        if done.returncode != 0:
+            raise BuildError(f"compiling {GUARD.name} failed ({' '.join(cmd)}):\n{done.stderr[-3000:]}")
+        staged = Path(tmp) / fmu.name
+        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as dst:
+            if folder + lib not in src.namelist():
+                raise BuildError(f"{fmu.name}: pythonfmu shipped no {folder}{lib}")
+            for item in src.infolist():
+                data = src.read(item)
+                if item.filename == folder + lib:
+                    item.filename = folder + impl
+                dst.writestr(item, data)
+            entry = zipfile.ZipInfo(folder + lib, date_time=src.getinfo(folder + lib).date_time)
+            entry.external_attr = 0o755 << 16
+            dst.writestr(entry, shim.read_bytes(), zipfile.ZIP_DEFLATED)
+        shutil.move(staged, fmu)
 
 
 def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, monitors: int = 8, modal: int = 50,

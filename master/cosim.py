@@ -117,7 +117,7 @@ class _Instance:
         log = _Log.get()
         self.messages = log.messages.setdefault(self.name, [])
         self.fmu.instantiate(callbacks=log.callbacks, loggingOn=True)
-        self.alive = True
+        self.alive, self.initialised = True, False
         self.current = None
 
     def set(self, values: dict):
@@ -160,16 +160,20 @@ class _Instance:
         try:
             self.fmu.doStep(t, h, noSetFMUStatePriorToCurrentPoint=False)
         except FMICallException as exc:
-            said = self.messages[-1][1] if self.messages else "no message"
             raise CouplingError(f"{self.name.split('#')[0]} refused the step from t = {t:.9g} s "
-                                f"(h = {h:.3g} s, status {exc.status}): {said}") from None
+                                f"(h = {h:.3g} s): {self.said(exc)}") from None
+
+    def said(self, exc) -> str:
+        """The FMU's last message about the call that failed with ``exc``."""
+        return f"status {exc.status}: {self.messages[-1][1] if self.messages else 'no message'}"
 
     def close(self):
         if self.alive:
             self.alive = False
             self.current = None
             try:
-                self.fmu.terminate()
+                if self.initialised:      # FMI (and fmus/guard): terminate only once initialised
+                    self.fmu.terminate()
             finally:
                 self.fmu.freeInstance()
                 _Log.get().messages.pop(self.name, None)
@@ -301,6 +305,8 @@ class CosimSystem:
 
     # -- set-up ------------------------------------------------------------------------
     def _initialize(self, scenario):
+        from fmpy.fmi1 import FMICallException
+
         t0 = float(self.t_enter.min())
         self.b.set(bridge_parameters(scenario))
         for s, inst in enumerate(self.v):
@@ -318,9 +324,13 @@ class CosimSystem:
                     **{f"v_{i + 1}": v for i in range(self.fleet.n)},
                     **{f"a_{i + 1}": a for i in range(self.fleet.n)},
                     **{f"F_{i + 1}": 0.0 for i in range(self.fleet.n)}})
+        problems = []
         for inst in self._fmus:
-            inst.fmu.exitInitializationMode()
-        problems = [f"{inst.name.split('#')[0]}: {inst.error()}" for inst in self._fmus if inst.error()]
+            inst.initialised = True      # from here on FMI wants fmi2Terminate before the free
+            try:
+                inst.fmu.exitInitializationMode()
+            except FMICallException as exc:   # fmi2Error: a rejected parameter, named in `error`
+                problems.append(f"{inst.name.split('#')[0]}: {inst.error() or inst.said(exc)}")
         if problems:
             raise ParameterError("fmu parameters", problems, "rejected by the FMUs")
         n_mon, n = len(self.scenario.monitors), self.scenario.n_modes
@@ -331,11 +341,11 @@ class CosimSystem:
         """Simulate ``scenario`` next with the same FMU instances (a parameter sweep).
 
         Both FMUs get fmi2Reset, which re-creates the slave object with its default
-        parameters (FINDINGS.md section 3), then the new scenario's parameters and a fresh
+        parameters (measured), then the new scenario's parameters and a fresh
         initialisation; coupling settings (scheme, acceleration, tolerance) are kept and
         the statistics start again.  Unlike a new CosimSystem this instantiates nothing:
         pythonfmu 0.7.0 leaks a sys.path entry and ~30 kB per instantiation, a reset adds
-        neither (FINDINGS.md section 8).  ``scenario`` must have as many vehicles as this
+        neither (measured).  ``scenario`` must have as many vehicles as this
         system's FMUs were built for and at most ``n_modal`` modes."""
         if not self._fmus:
             raise RuntimeError("reconfigure: this CosimSystem is closed")
@@ -350,6 +360,7 @@ class CosimSystem:
         for inst in self._fmus:
             inst.current = None          # no snapshot describes the FMU any more
             inst.fmu.reset()
+            inst.initialised = False
             inst.messages.clear()
         ref = scenario.system()
         self.scenario, self.reference = scenario, ref

@@ -284,7 +284,7 @@ def _system_for(scenario, options):
 
 def _forget(key):
     """Drop a system after an unexpected failure, without touching it (an instance that
-    returned fmi2Fatal must not be called again, FINDINGS.md P3/P7)."""
+    returned fmi2Fatal must not be called again: fmus/guard/README.md)."""
     systems = getattr(_local, "systems", {})
     system = systems.pop(key, None)
     if system is not None:

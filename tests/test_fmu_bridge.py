@@ -68,7 +68,7 @@ class Bridge:
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
         self.fmu.instantiate(callbacks=LOG.callbacks, loggingOn=True)
-        self.alive, self.fatal = True, False
+        self.alive, self.fatal, self.initialised = True, False, False
 
     def _guard(self, call, *args):
         if self.fatal:
@@ -100,6 +100,7 @@ class Bridge:
         self._guard(self.fmu.setupExperiment, None, t0)
         self._guard(self.fmu.enterInitializationMode)
         self.set(**values)
+        self.initialised = True         # terminate is due even if exitInitializationMode fails
         self._guard(self.fmu.exitInitializationMode)
         return self
 
@@ -112,7 +113,8 @@ class Bridge:
     def free(self):
         if self.alive and not self.fatal:
             self.alive = False
-            self.fmu.terminate()
+            if self.initialised:        # FMI: terminate only once initialised
+                self.fmu.terminate()
             self.fmu.freeInstance()
 
 
@@ -334,22 +336,26 @@ BAD = [
 
 
 @pytest.mark.parametrize("params, name", BAD, ids=[f"{n}={list(p.values())[-1]!r}" for p, n in BAD])
-def test_bad_parameter_is_reported_and_every_step_discarded(make, params, name):
-    b = make().init(**params)   # exitInitializationMode returns OK: fmi2Error is impossible
+def test_bad_parameter_fails_initialisation_with_fmi2error(make, params, name):
+    b = make()
+    with pytest.raises(FMICallException) as info:
+        b.init(**params)
+    assert info.value.status == ERROR        # fmi2Error (fmus/guard), not pythonfmu's Fatal
+    assert info.value.function == "fmi2ExitInitializationMode"
     errors = [m for s, m in b.messages(ERROR)]
-    assert any(f"parameter '{name}'" in m for m in errors), errors
+    assert len(errors) == 1 and f"parameter '{name}'" in errors[0], errors
     assert f"parameter '{name}'" in b.get("error")
     for _ in range(2):
         with pytest.raises(FMICallException) as info:
             b.step(0.0, 1e-3)
-        assert info.value.status == DISCARD
+        assert info.value.status == ERROR
     assert "refusing to step" in b.messages(ERROR)[-1][1]
     assert not b.fatal
     b.free()                    # terminate and freeInstance still work
 
 
 # -- 5. step contract, lifecycle, parameters after initialisation -----------------------
-def test_bad_steps_are_discarded_with_both_values(make):
+def test_bad_steps_are_errors_with_both_values(make):
     b = started(make)
     t0_outputs = b.get("w_1", "u_1")
     for t, h, expected in ((0.0, 0.0, ("0.0",)), (0.0, -1e-3, ("-0.001", "0.0")), (0.0, math.nan, ("nan",)),
@@ -358,7 +364,7 @@ def test_bad_steps_are_discarded_with_both_values(make):
         n_before = len(b.messages(ERROR))
         with pytest.raises(FMICallException) as info:
             b.step(t, h)
-        assert info.value.status == DISCARD
+        assert info.value.status == ERROR
         new = [m for s, m in b.messages(ERROR)][n_before:]
         assert len(new) == 1 and all(v in new[0] for v in expected), new
     assert b.get("w_1", "u_1") == t0_outputs and b.get("error") == ""   # nothing moved, not stopped
@@ -382,35 +388,67 @@ def test_clock_tolerates_rounding_late_in_a_long_run(make):
         b.step(t0 + 300 * h + 1e-9, h)
 
 
-def test_step_outside_the_initialised_life_is_discarded(make):
+def test_calls_outside_the_fmi_calling_sequence_are_errors(make):
     b = make()
-    with pytest.raises(FMICallException) as info:
-        b.step(0.0, 1e-3)                   # before setupExperiment
-    assert info.value.status == DISCARD
+    for call, args in ((b.step, (0.0, 1e-3)), (b.fmu.exitInitializationMode, ()), (b.fmu.terminate, ())):
+        with pytest.raises(FMICallException) as info:
+            call(*args)                     # before setupExperiment / enterInitializationMode
+        assert info.value.status == ERROR
     b.fmu.setupExperiment(None, 0.0)
     b.fmu.enterInitializationMode()
     with pytest.raises(FMICallException):
         b.step(0.0, 1e-3)                   # in initialisation mode
+    with pytest.raises(FMICallException):
+        b.fmu.setupExperiment(None, 0.0)    # only once instantiated
     b.set(**PAPER)
     b.fmu.exitInitializationMode()
     b.step(0.0, 1e-3)
     b.fmu.terminate()
     with pytest.raises(FMICallException) as info:
         b.step(1e-3, 1e-3)                  # after terminate
-    assert info.value.status == DISCARD
+    assert info.value.status == ERROR
+    with pytest.raises(FMICallException):
+        b.set(x_1=3.0)                      # even an input, once terminated
     msgs = [m for s, m in b.messages(ERROR)]
-    assert len(msgs) == 3 and all("before initialisation ended (or after terminate)" in m for m in msgs)
-    b.fmu.freeInstance()
-    b.alive = False
+    assert [m.split(" is not allowed when the instance is ")[-1] for m in msgs[:3]] == ["instantiated"] * 3
+    assert "fmi2DoStep is not allowed when the instance is in initialisation mode" in msgs[3]
+    assert "fmi2SetupExperiment is not allowed" in msgs[4]
+    assert "fmi2DoStep is not allowed when the instance is terminated" in msgs[5]
+    assert "variable 'x_1' cannot be set after terminate (to 3)" in msgs[6] and len(msgs) == 7
+    b.fmu.reset()                           # back to the start of the life cycle
+    b.init(**PAPER, x_1=2.0, v_1=20.0, F_1=1.0e5)
+    b.step(0.0, 1e-3)
+    b.free()
 
 
-def test_parameter_set_after_initialisation_is_ignored_with_a_warning(make):
+def test_fixed_parameter_set_after_initialisation_is_an_error(make):
     a, b = started(make), started(make)
-    b.set(n_modes=2, spans="40", theta=2.0, substeps=3)
+    changes = dict(n_modes=(2, "2"), spans=("40", "'40'"), theta=(2.5, "2.5"), substeps=(3, "3"))
+    for name, (value, shown) in changes.items():
+        with pytest.raises(FMICallException) as info:
+            b.set(**{name: value})
+        assert info.value.status == ERROR
+        assert (f"variable '{name}' cannot be set once initialisation has ended (to {shown})"
+                f": it is a fixed parameter") in b.messages(ERROR)[-1][1]
     assert b.get("n_modes") == 8 and b.get("spans") == "25" and b.get("theta") == 1.4
-    warnings = [m for s, m in b.messages(WARNING) if s == WARNING]
-    assert len(warnings) == 4 and "parameter 'n_modes' is fixed" in warnings[0]
-    assert run_steps(a, 20, 1e-3) == run_steps(b, 20, 1e-3)
+    assert len(b.messages(ERROR)) == len(changes) and not b.fatal
+    assert run_steps(a, 20, 1e-3) == run_steps(b, 20, 1e-3)   # nothing changed, nothing stopped
+
+
+def test_unknown_or_mistyped_value_references_are_errors(make):
+    b = started(make)
+    vr_spans, vr_w = b.var["spans"].valueReference, b.var["w_1"].valueReference
+    cases = ((b.fmu.getReal, ([10**6],), "value reference 1000000 is not a variable of this FMU"),
+             (b.fmu.setReal, ([10**6], [1.0]), "value reference 1000000 is not a variable of this FMU"),
+             (b.fmu.getReal, ([vr_spans],), f"variable 'spans' (value reference {vr_spans}) is a String, not a Real"),
+             (b.fmu.setReal, ([vr_w], [1.0]), "variable 'w_1' cannot be set once initialisation has ended (to 1): "
+                                              "it is not an input or parameter"))
+    for call, args, words in cases:
+        with pytest.raises(FMICallException) as info:
+            call(*args)                     # pythonfmu alone: fmi2Fatal and a half-freed instance
+        assert info.value.status == ERROR and words in b.messages(ERROR)[-1][1]
+    b.step(0.0, 1e-3)                       # the instance is untouched
+    assert not b.fatal
 
 
 # -- 6. many instances, reset, side by side ---------------------------------------------

@@ -426,23 +426,32 @@ def test_substeps_converge_to_the_same_motion(make):
     (dict(integrator="euler"), "integrator"),
     (dict(v0=0.0), "v0"),
 ])
-def test_bad_parameters_are_reported_and_refused(make, params, field):
-    fmu = make(params, u=0.0)                       # exitInitializationMode returned OK
-    errors = fmu.errors()
-    assert len(errors) == 1 and f"parameter '{field}' = " in errors[0]
-    assert f"parameter '{field}' = " in fmu.error()
-    with pytest.raises(FMICallException) as info:
-        fmu.step(1e-3)
-    assert info.value.status == 2                   # fmi2Discard, not Fatal
-    assert "refusing to step" in fmu.errors()[-1]
-    assert fmu.fmu.getReal([fmu.vr["M2"]])[0] == 1.0e5     # the instance is alive
+def test_bad_parameters_fail_initialisation_with_fmi2error(unpacked, params, field):
+    fmu = Vehicle_FMU(unpacked, "bad")
+    try:
+        with pytest.raises(FMICallException) as info:
+            fmu.init(params, u=0.0)
+        assert info.value.status == 3                   # fmi2Error (fmus/guard), not Fatal
+        errors = fmu.errors()
+        assert len(errors) == 1 and f"parameter '{field}' = " in errors[0]
+        assert f"parameter '{field}' = " in fmu.error()
+        with pytest.raises(FMICallException) as info:
+            fmu.step(1e-3)
+        assert info.value.status == 3
+        assert "refusing to step" in fmu.errors()[-1]
+        assert fmu.fmu.getReal([fmu.vr["M2"]])[0] == 1.0e5     # the instance is alive
+    finally:
+        fmu.close()
 
 
-def test_percent_in_a_message_is_escaped_for_printf_hosts(make):
+def test_percent_in_a_message_is_escaped_for_printf_hosts(unpacked):
     """Hosts format the message as printf: a '%' from a parameter value must arrive as '%%'."""
-    fmu = make(dict(contact="50%s %d %n"), u=0.0)
+    fmu = Vehicle_FMU(unpacked, "percent")
+    with pytest.raises(FMICallException):
+        fmu.init(dict(contact="50%s %d %n"), u=0.0)
     assert b"'50%%s %%d %%n'" in fmu.raw[0]
     assert "'50%s %d %n'" in fmu.errors()[0] and "'50%s %d %n'" in fmu.error()
+    fmu.close()
 
 
 def test_rigid_params_ignore_the_tyre(make):
@@ -456,12 +465,12 @@ def test_rigid_params_ignore_the_tyre(make):
     (-1e-3, 0.0, ["step size -0.001"]),
     (1e-3, 0.5, ["0.5", "0.001"]),            # wrong communication point: both times named
 ])
-def test_bad_steps_are_discarded_with_both_values(make, h, t, words):
+def test_bad_steps_are_errors_with_both_values(make, h, t, words):
     fmu = make(PARAMS, u=0.0)
     fmu.step(1e-3)
     with pytest.raises(FMICallException) as info:
         fmu.fmu.doStep(t, h, noSetFMUStatePriorToCurrentPoint=False)
-    assert info.value.status == 2
+    assert info.value.status == 3
     assert all(w in fmu.errors()[-1] for w in words)
     assert fmu.error() == ""                       # not sticky: the right step still works
     fmu.step(1e-3)
@@ -472,14 +481,18 @@ def test_bad_mode_input_is_an_error_not_a_crash(make):
     fmu = make(PARAMS, u=0.0)
     with pytest.raises(FMICallException) as info:
         fmu.step(1e-3, mode=7)
-    assert info.value.status == 2 and "'mode' = 7" in fmu.error()
+    assert info.value.status == 3 and "'mode' = 7" in fmu.error()
 
 
-def test_parameter_change_after_initialisation_is_ignored(make):
+def test_parameter_change_after_initialisation_is_an_error(make):
     fmu = make(PARAMS, u=0.0)
-    fmu.set(M1=1.0)
+    with pytest.raises(FMICallException) as info:
+        fmu.set(M1=1.0)
+    assert info.value.status == 3
     assert fmu.get("M1")[0] == PARAMS["M1"]
-    assert any("fixed" in m for s, m in fmu.records if s == 1)
+    assert fmu.errors() == ["fmi2SetReal: variable 'M1' cannot be set once initialisation has ended (to 1): "
+                            "it is a fixed parameter"]
+    fmu.step(1e-3)                                  # still stepping
 
 
 # -- instances --------------------------------------------------------------------------------------

@@ -9,7 +9,9 @@ pythonfmu 0.7.0 (pinned) facts this relies on, measured here (see fmus/*/README.
   (a later call is a use-after-free), and fmi2Error cannot be returned from Python at all.
   So no exception ever leaves a callback: a bad parameter is logged at error level naming
   it when initialisation ends, the ``error`` output carries the message, and every doStep
-  then returns False (fmi2Discard); the host process keeps running.
+  then returns False.  The FMI front in fmus/guard (C, built by build_fmus.py) turns these
+  verdicts into fmi2Error: a non-empty ``error`` after exitInitializationMode, and a
+  refused step, since these slaves refuse a step only on error.
 
 ``vbi_vehicle/fmu_support.py`` links to this file so each FMU bundles its own copy.
 """
@@ -148,7 +150,9 @@ class SlaveSupport:
         it once initialisation has ended is refused with a warning and leaves the value (and
         the running simulation) unchanged: everything is derived from the parameters when
         initialisation ends, so a later change could never take effect anyway.
-        pythonfmu itself enforces no FMI state machine and would just store the value.
+        pythonfmu itself enforces no FMI state machine and would just store the value; the
+        guard (fmus/guard) refuses such a call with fmi2Error before it gets here, so this
+        serves the unguarded binaries (win64) and Python-level use.
         """
         name = var.name
 
