@@ -214,6 +214,17 @@ def test_build_rejects_bad_options(tmp_path):
             build_fmus.build(tmp_path, **kwargs)
 
 
+def test_guard_is_the_fmu_library_and_needs_a_compiler(built, tmp_path, monkeypatch):
+    with zipfile.ZipFile(built[1]) as z:
+        names = set(z.namelist())
+        guard = z.read("binaries/linux64/VbiBridge.so")
+    assert "binaries/linux64/VbiBridge.pythonfmu.so" in names
+    assert b"fmi2_guard" in guard and b"VbiBridge.pythonfmu.so" in guard
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    with pytest.raises(build_fmus.BuildError, match="cannot run the C compiler .*no-such-cc"):
+        build_fmus.build(tmp_path, names=["VbiVehicle"], force=True)
+
+
 # -- 2. rollback ----------------------------------------------------------------------
 def test_rollback_get_set_and_serialize(make):
     h, names = 1e-3, ("w_1", "M_1", "u_1", "ud_1", "udd_1", "mobility_1")
