@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import ctypes
 import shutil
+import sys
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -381,7 +382,10 @@ class CosimSystem:
             except Exception:   # noqa: BLE001 - closing what can be closed
                 pass
         self._fmus = []
-        for d in getattr(self, "_dirs", []):
+        dirs = [str(d) for d in getattr(self, "_dirs", [])]
+        # pythonfmu puts each instance's resources folder on sys.path and never takes it off
+        sys.path[:] = [p for p in sys.path if not any(p.startswith(d) for d in dirs)]
+        for d in dirs:
             shutil.rmtree(d, ignore_errors=True)
         self._dirs = []
 
