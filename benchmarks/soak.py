@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import gc
+import mmap
 import json
 import os
 import sys
@@ -146,8 +147,10 @@ def soak(n: int = 1000, *, steps: int = 40, warmup: int = 20, cycle=CYCLE, leak_
                                 len(r.impacts)))
                 run_s.append(time.perf_counter() - t_run)
                 del r
-                if leak_kib:
-                    kept.append(b"x" * int(leak_kib * 1024))   # written, so resident
+                if leak_kib:   # fresh pages (not heap memory freed earlier), written, so resident
+                    block = mmap.mmap(-1, int(leak_kib * 1024))
+                    block.write(b"x" * len(block))
+                    kept.append(block)
                 gc.collect()
                 rss.append(_rss())
                 if i + 1 == warmup:

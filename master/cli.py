@@ -8,6 +8,7 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 
 from master.errors import PARAMETER_ERRORS
@@ -22,6 +23,12 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # argparse takes '-1e3' or '-inf' for an option (its negative numbers are '-1', '-.5'):
+        # they are values here, so '--spans 10 -1e3' names --spans, not an unknown '-1e3'
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$", re.I)
+
     def error(self, message):
         raise UsageError(message)
 
@@ -134,7 +141,7 @@ def cmd_modes(args):
 
 def cmd_run(args):
     from master.monolithic import SolverError
-    from master.scenario import preset
+    from master.scenario import preset, steps_for_macro_step
     from master.scenario_file import SOLVER_DEFAULTS, load_scenario, solve_scenario
 
     kw = {k: v for k, v in dict(alpha=args.alpha, kappa=args.kappa).items() if v is not None}
@@ -158,7 +165,7 @@ def cmd_run(args):
             raise UsageError("give --steps or --macro-step, not both")
         if args.macro_step <= 0:
             raise UsageError(f"argument --macro-step: must be > 0, got {args.macro_step}")
-        scenario = scenario.with_(steps=max(1, math.ceil(scenario.crossing_time / args.macro_step - 1e-9)))
+        scenario = scenario.with_(steps=steps_for_macro_step(scenario.crossing_time, args.macro_step, "--macro-step"))
     try:
         result = solve_scenario(scenario, options)
     except SolverError as exc:

@@ -15,6 +15,7 @@ equations: the two agree to the coupling tolerance.
 from __future__ import annotations
 
 import ctypes
+import math
 import shutil
 import sys
 from dataclasses import dataclass, field, replace
@@ -499,8 +500,12 @@ class CosimSystem:
             return deck, pc
 
         def check(pc):   # a blow-up (an explicit scheme on rigid contact) stops here, named
+            # A converged implicit step is the monolithic step: a large force there is physical
+            # (a trial step of event location or impact matching may press a wheel hard into
+            # the deck), so only explicit schemes are held to the bound.
             worst = float(np.max(np.abs(pc[unknown]))) if len(unknown) else 0.0
-            if not np.isfinite(worst) or worst > BLOW_UP * float(self.weight.max()):
+            bound = math.inf if self.scheme == "implicit" else BLOW_UP * float(self.weight.max())
+            if not np.isfinite(worst) or worst > bound:
                 raise CouplingError(f"at t = {t0:.9g} s the contact forces diverged (|p_c| = {worst:.3g} N, "
                                     f"{worst / self.weight.max():.3g} x the axle load) with the "
                                     f"{self.scheme} scheme")
@@ -514,14 +519,17 @@ class CosimSystem:
                 acc.reset()
                 self._acc_key = tuple(unknown)
             acc.new_window()
-            scale = float(self.weight.max())
+            weight = float(self.weight.max())
             while True:
+                # relative to the axle load, or to the force where it is far larger (a wheel
+                # pressed into the deck in a trial step): below that, rounding is all that is left
+                scale = max(weight, float(np.max(np.abs(F[unknown]))))
                 residual = float(np.max(np.abs(pc[unknown] - F[unknown]))) / scale
                 if residual <= self.tol:
                     break
                 if iterations >= self.max_iter:
                     raise CouplingError(f"at t = {t0:.9g} s the interface did not converge in {iterations} "
-                                        f"iterations: residual {residual:.3g} (relative to the axle load), "
+                                        f"iterations: residual {residual:.3g} (relative to the axle load or the force), "
                                         f"tolerance {self.tol:.3g}")
                 F = F.copy()
                 F[unknown] = acc.next(F[unknown], pc[unknown])

@@ -22,6 +22,8 @@ from vbi_bridge.errors import ParameterError, check_positive
 __all__ = ["Pulse", "ImpactSettings", "ImpactOutcome", "ImpactSolution", "compatibility", "match_impact"]
 
 PULSE_SHAPES = ("linear", "sine")
+# the constraints of compatibility(), one slot each for SLSQP
+_CONSTRAINT_SLOTS = (("eq67",), ("eq68", "eq69"), ("eq70",), ("eq71",), ("eq72",), ("eq73",))
 
 
 @dataclass(frozen=True)
@@ -105,10 +107,12 @@ class ImpactSettings:
             raise ParameterError("impact.shape", self.shape, f"must be one of {', '.join(PULSE_SHAPES)}")
         if self.dt_min >= self.dt_max:
             raise ParameterError("impact.dt_min", self.dt_min, f"must be below impact.dt_max = {self.dt_max}")
-        for name in ("substeps", "maxiter"):
+        for name, high in (("substeps", 10_000), ("maxiter", 100_000)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ParameterError(f"impact.{name}", value, "must be a whole number >= 1")
+            if value > high:
+                raise ParameterError(f"impact.{name}", value, f"must be at most {high}")
 
 
 @dataclass(frozen=True)
@@ -195,7 +199,10 @@ def match_impact(run, *, t2: float, h: float, weight: float, impulse_guess: floa
         return ((o.y1d - o.ud) / v_ref) ** 2
 
     def constraints(z):
-        return np.array(list(evaluate(z)[2].values()))
+        # SLSQP needs the same number of constraints at every z, but eqs. 67-70 give two or
+        # one by the signs of y1 and u: a slot whose equation does not apply here is met (1)
+        c = evaluate(z)[2]
+        return np.array([next((c[k] for k in slot if k in c), 1.0) for slot in _CONSTRAINT_SLOTS])
 
     dt0 = math.sqrt(s.dt_min * s.dt_max) * h
     pc0 = 1.0

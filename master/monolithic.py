@@ -20,6 +20,7 @@ __all__ = ["solve", "SolverError"]
 
 MAX_EVENTS_PER_STEP = 200
 VELOCITY_POINTS = 201
+_FINITE = ("q", "qd", "qdd", "y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "u", "ud", "F")
 
 
 class SolverError(RuntimeError):
@@ -129,6 +130,10 @@ class _Runner:
         return events
 
     def accept(self, state):
+        bad = [name for name in _FINITE if not np.isfinite(getattr(state, name)).all()]
+        if bad or not np.isfinite(state.t):
+            raise FloatingPointError(f"the state is no longer finite ({', '.join(bad) or 't'}): inputs too "
+                                     "large or too small for floating point?")
         self.state = state
         self.recorder.add(state)
 

@@ -21,7 +21,8 @@ from vbi_vehicle.vehicle import GRAVITY, Fleet, Vehicle
 
 from .impact import ImpactSettings
 
-__all__ = ["Scenario", "paper_scenario", "PRESETS", "RECONTACT", "CONTACT_MODELS", "preset"]
+__all__ = ["Scenario", "paper_scenario", "PRESETS", "RECONTACT", "CONTACT_MODELS", "preset", "MAX_STEPS",
+           "MAX_MODES", "steps_for_macro_step"]
 
 RECONTACT = ("ignore", "no-impact", "impact", "plastic")
 CONTACT_MODELS = ("rigid", "compliant")
@@ -32,11 +33,28 @@ PAPER_SPAN = 25.0        # m
 PAPER_EI = 5.0e10        # N m^2
 PAPER_RHOA = 1.0e4       # kg/m
 
+# Upper bounds that turn a run of years (or an endless loop) into a clear error.
+MAX_STEPS = 10_000_000   # time steps of one run, crossing and free vibration each
+MAX_MODES = 10_000       # bridge modes kept
 
-def _whole(name, value, low=1):
+
+def _whole(name, value, low=1, high=None):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
         raise ParameterError(name, value, f"must be a whole number >= {low}")
+    if high is not None and value > high:
+        raise ParameterError(name, value, f"must be at most {high}")
     return int(value)
+
+
+def steps_for_macro_step(crossing_time: float, macro_step: float, field: str = "macro_step") -> int:
+    """Time steps over a crossing of ``crossing_time`` (s) with steps of about ``macro_step``
+    (s, > 0): ceil(crossing_time / macro_step), at least 1; ParameterError(field) beyond MAX_STEPS."""
+    macro_step = check_positive(field, macro_step)
+    n = crossing_time / macro_step
+    if not n <= MAX_STEPS:    # also inf and nan
+        raise ParameterError(field, macro_step, f"gives {n:.3g} steps over the {crossing_time:.6g} s crossing; "
+                             f"at most {MAX_STEPS}")
+    return max(1, math.ceil(n - 1e-9))
 
 
 @dataclass(frozen=True)
@@ -81,8 +99,8 @@ class Scenario:
         if not vehicles:
             raise ParameterError("vehicles", [], "at least one vehicle is needed")
         object.__setattr__(self, "vehicles", vehicles)
-        _whole("n_modes", self.n_modes)
-        _whole("steps", self.steps)
+        _whole("n_modes", self.n_modes, high=MAX_MODES)
+        _whole("steps", self.steps, high=MAX_STEPS)
         check_nonnegative("damping", self.damping)
         check_positive("g", self.g)
         check_nonnegative("free_time", self.free_time)
@@ -105,6 +123,13 @@ class Scenario:
         # the group must get across: raises if it stops on the bridge
         for v in vehicles:
             self.speed.time_at(self.beam.length, v.offset)
+        crossing = self.crossing_time
+        if not (math.isfinite(crossing) and crossing > 0.0):
+            raise ParameterError("speed", self.speed.v0, f"the crossing takes {crossing!r} s: must be finite and > 0")
+        free_steps = self.free_time * self.steps / crossing
+        if not free_steps <= MAX_STEPS:
+            raise ParameterError("free_time", self.free_time, f"is {free_steps:.3g} time steps of "
+                                 f"{crossing / self.steps:.3g} s; at most {MAX_STEPS}")
 
     def treatment(self, s: int) -> str:
         """Re-contact treatment of vehicle ``s``."""
@@ -152,8 +177,16 @@ def paper_scenario(alpha: float = 0.5, *, rough: bool = False, kappa: float = 0.
     omega_b1 = math.pi**2 * math.sqrt(EI / (rhoA * span**4))
     mass = kappa * rhoA * span
     vehicle = Vehicle.from_ratios(mass, kappa0, omega_b1 / check_positive("Omega", Omega), zeta_v)
-    roughness = Harmonic.from_paper(r_d, r_l, span, EI, mass * g) if rough else Smooth()
-    speed = SpeedLaw(alpha * omega_b1 * span / math.pi)
+    try:
+        roughness = Harmonic.from_paper(r_d, r_l, span, EI, mass * g) if rough else Smooth()
+    except ParameterError as exc:   # a product beyond the float range: name the ratio that drove it
+        if exc.field not in ("depth", "weight"):
+            raise
+        raise ParameterError("kappa", kappa, f"gives a roughness {exc.field} = {exc.value!r}: {exc.reason}") from None
+    v0 = alpha * omega_b1 * span / math.pi
+    if not math.isfinite(v0):
+        raise ParameterError("alpha", alpha, f"gives a speed v0 = {v0!r} m/s: must be finite")
+    speed = SpeedLaw(v0)
     meta = dict(alpha=alpha, kappa=kappa, kappa0=kappa0, Omega=Omega, zeta_v=zeta_v, rough=rough,
                 r_d=r_d if rough else 0.0, r_l=r_l if rough else 0.0)
     name = "paper-rough" if rough else "paper-smooth"

@@ -86,7 +86,7 @@ from vbi_vehicle.vehicle import GRAVITY, Vehicle
 
 from .errors import PARAMETER_ERRORS
 from .impact import ImpactSettings
-from .scenario import CONTACT_MODELS, RECONTACT, Scenario
+from .scenario import CONTACT_MODELS, RECONTACT, Scenario, steps_for_macro_step
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -120,6 +120,7 @@ _SOLVER = ("solver", "steps", "macro_step", "integrator", "theta", "recontact", 
            "coupling_tol", "free_time")
 _IMPACT = tuple(ImpactSettings.__dataclass_fields__)
 _MISSING = object()
+MAX_VEHICLES = 1000
 
 
 def _toml_type(value) -> str:
@@ -197,7 +198,10 @@ class _Table:
 def _number(path, value, *, low=None, strict=False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(path, value, f"must be a number, got {_toml_type(value)}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:   # a TOML integer beyond the float range
+        raise ParameterError(path, value, "must be finite (beyond the float range)") from None
     if not math.isfinite(value):
         raise ParameterError(path, value, "must be finite")
     if low is not None and (value <= low if strict else value < low):
@@ -320,6 +324,8 @@ def _vehicles(doc: _Table, beam, omega_1):
         return out
     convoy = doc.table("convoy", ("n", "spacing", "offset", "vehicle"))
     n = convoy.integer("n")
+    if n > MAX_VEHICLES:
+        raise ParameterError(convoy.key("n"), n, f"must be at most {MAX_VEHICLES}")
     spacing = convoy.number("spacing", low=0.0, strict=n > 1)
     first = convoy.number("offset", 0.0, low=0.0)
     t = convoy.table("vehicle", allowed, required=True)
@@ -355,8 +361,12 @@ def _roughness(t: _Table | None, beam, weight, base: Path):
             params["n_waves"] = t.integer("n_waves")
     elif kind == "profile":
         raw = t.string("path")
-        path = (base / raw).resolve()
-        if not path.is_file():
+        try:
+            path = (base / raw).resolve()
+            found = path.is_file()
+        except (OSError, ValueError):   # e.g. an embedded NUL
+            path, found = base / raw, False
+        if not found:
             raise ParameterError(t.key("path"), raw, f"no such file: {path}")
         params = dict(path=str(path), smoothing=t.number("smoothing", None, low=0.0))
     return _renamed(lambda f: t.key("path") if f == "profile" or f.startswith("profile.")
@@ -480,7 +490,7 @@ def _build(data: dict, base: Path, source: str):
                         n_modes=n_modes, damping=damping, g=g, monitors=monitors, contact=contact, tyre=tyre,
                         impact=impact, name=name, meta=meta, **solver_kw)
     if macro_step is not None:
-        scenario = scenario.with_(steps=max(1, math.ceil(scenario.crossing_time / macro_step - 1e-9)))
+        scenario = scenario.with_(steps=steps_for_macro_step(scenario.crossing_time, macro_step, "solver.macro_step"))
     return scenario, options
 
 

@@ -79,9 +79,10 @@ def parse_alpha(text: str) -> tuple:
         raise argparse.ArgumentTypeError(f"START must be > 0 (alpha is a speed ratio), got {text!r}")
     if stop < start:
         raise argparse.ArgumentTypeError(f"STOP must be >= START, got {text!r}")
-    count = math.floor((stop - start) / step + 1e-9) + 1
-    if count > MAX_RUNS:
-        raise argparse.ArgumentTypeError(f"{count} values: at most {MAX_RUNS}, got {text!r}")
+    count = (stop - start) / step + 1e-9 + 1   # inf when STEP is tiny against STOP - START
+    if not count < MAX_RUNS + 1:
+        raise argparse.ArgumentTypeError(f"{count:.0f} values: at most {MAX_RUNS}, got {text!r}")
+    count = math.floor(count)
     return tuple(round(start + k * step, 10) for k in range(count))
 
 

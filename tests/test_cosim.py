@@ -158,3 +158,15 @@ def test_non_convergence_is_an_error_naming_time_and_residual():
     message = str(err.value)
     assert "did not converge" in message and "residual" in message and "t =" in message
     assert isinstance(err.value.__cause__, CouplingError)
+
+
+@pytest.mark.slow
+def test_hard_impacts_on_a_coarse_grid_are_not_taken_for_a_blow_up():
+    """alpha = 0.85, rough, 30 steps: trial steps of the impact matching press the wheel into
+    the deck with ~7e4 axle loads.  A converged implicit step there is the monolithic step, so
+    it must neither be called a divergence nor fail a tolerance relative to the axle load that
+    rounding at such forces cannot meet (both stopped this run before)."""
+    sc = paper_scenario(0.85, rough=True, recontact="impact", steps=30)
+    result = solve_cosim(sc)
+    assert result.t[-1] == pytest.approx(sc.crossing_time + sc.free_time, rel=1e-6)   # ran to the end
+    assert len(result.impacts) > 5 and np.isfinite(result.Dd)

@@ -10,7 +10,6 @@ import pytest
 from master.cli import main
 from master.figures import FIGURES, draw_all, read_history_csv, read_results, read_sweep_csv
 from master.cosim import solve_cosim
-from master.monolithic import solve
 from master.reproduce import HISTORY_ALPHA, QUICK_SWEEPS
 from master.scenario import paper_scenario
 

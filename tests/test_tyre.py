@@ -15,15 +15,6 @@ STEPPERS = [Stepper.wilson(1.4), Stepper.newmark()]
 IDS = ["wilson", "newmark"]
 
 
-def at_rest_on(u, ud, stepper, fleet=FLEET, tyre=None):
-    """Static equilibrium on the surface (y1 = y2 = u, y1' = u'), consistent accelerations."""
-    n = fleet.n
-    Y = np.column_stack([np.broadcast_to(u, n), np.broadcast_to(u, n)]).astype(float)
-    Yd = np.column_stack([np.broadcast_to(ud, n), np.zeros(n)]).astype(float)
-    return step_compliant(stepper, 0.0, fleet, tyre, Y, Yd, np.zeros_like(Y),
-                          np.broadcast_to(u, n), np.broadcast_to(ud, n), G)
-
-
 # -- the law -----------------------------------------------------------------------------
 @pytest.mark.parametrize("law", TYRE_LAWS)
 def test_force_is_the_axle_load_exactly_at_the_static_state(law):

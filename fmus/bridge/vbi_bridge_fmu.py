@@ -28,6 +28,7 @@ PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causali
 FIXED, CONT, DISC, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete, Fmi2Initial.exact
 
 ROUGHNESS_KINDS = ("none", "harmonic", "iso8608", "profile")
+MAX_SUBSTEPS = 10_000
 # kernel ParameterError.field -> the FMU parameter a user has to change
 _FIELD_TO_PARAMETER = {
     "left": "left_end", "right": "right_end", "ends": "left_end/right_end", "n": "n_modes",
@@ -100,7 +101,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         param(String("integrator", causality=PARAM, variability=FIXED, description="wilson | newmark"), "wilson")
         param(Real("theta", causality=PARAM, variability=FIXED, description="Wilson's theta (-), >= 1"), 1.4)
         param(Integer("substeps", causality=PARAM, variability=FIXED,
-                      description="internal steps per communication step (-), >= 1"), 1)
+                      description="internal steps per communication step (-), 1 .. 10000"), 1)
         param(String("monitor_positions", causality=PARAM, variability=FIXED,
                      description="extra monitor positions (m), after the mid-span of every span"), "")
 
@@ -189,8 +190,8 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
             beam = Beam(spans, EI, rhoA, str(self.left_end).strip(), str(self.right_end).strip())
             if isinstance(self.n_modes, bool) or int(self.n_modes) < 1:
                 raise ParameterError("n_modes", self.n_modes, "must be a whole number >= 1")
-            if int(self.substeps) < 1:
-                raise ParameterError("substeps", self.substeps, "must be a whole number >= 1")
+            if not 1 <= int(self.substeps) <= MAX_SUBSTEPS:
+                raise ParameterError("substeps", self.substeps, f"must be a whole number 1 .. {MAX_SUBSTEPS}")
             stepper = make_stepper(str(self.integrator).strip().lower(), self.theta)
             rough = self._roughness()
             if hasattr(rough, "check_covers"):
@@ -230,9 +231,15 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         return make_roughness(kind)
 
     def _inputs(self):
-        """Inputs as arrays (N,): x, v, a at the step start, F at its end."""
-        return tuple(np.array([getattr(self, f"{name}_{i}") for i in range(1, self.n_axles + 1)], dtype=float)
-                     for name in ("x", "v", "a", "F"))
+        """Inputs as arrays (N,): x, v, a at the step start, F at its end; ValueError naming
+        the first input that is not finite."""
+        values = tuple(np.array([getattr(self, f"{name}_{i}") for i in range(1, self.n_axles + 1)], dtype=float)
+                       for name in ("x", "v", "a", "F"))
+        for name, value in zip(("x", "v", "a", "F"), values):
+            bad = np.flatnonzero(~np.isfinite(value))
+            if bad.size:
+                raise ValueError(f"input '{name}_{bad[0] + 1}' = {float(value[bad[0]])!r}: must be finite")
+        return values
 
     @staticmethod
     def _position(x0, v0, a0, s):
@@ -257,3 +264,8 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         w, M = bridge.monitor(q)
         n_mon = len(self._slot_x)
         out[sl["w"]][:n_mon], out[sl["M"]][:n_mon] = w, M
+        bad = np.flatnonzero(~np.isfinite(out))
+        if bad.size:   # e.g. a speed so large that v^2 r'' overflows
+            name = next(n for n, part in sl.items() if part.start <= bad[0] < part.stop)
+            raise FloatingPointError(f"output {name}_{bad[0] - sl[name].start + 1} = {float(out[bad[0]])!r} "
+                                     "is not finite")

@@ -29,6 +29,7 @@ FIXED, CONT, DISC, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fm
 
 CONTACT, FLIGHT, IMPACT = 1, 2, 3
 CONTACT_MODELS = ("rigid", "compliant")
+MAX_SUBSTEPS = 10_000
 
 # name, causality, variability, type, unit, description
 VARIABLES = (
@@ -48,7 +49,7 @@ VARIABLES = (
     ("tyre_exponent", PARAM, FIXED, Real, "1", "compliant contact: Hertz exponent n, >= 1"),
     ("integrator", PARAM, FIXED, String, None, "time stepper: wilson | newmark"),
     ("theta", PARAM, FIXED, Real, "1", "Wilson's theta, >= 1 (>= 1.37 unconditionally stable)"),
-    ("substeps", PARAM, FIXED, Integer, None, "internal steps per communication step, >= 1"),
+    ("substeps", PARAM, FIXED, Integer, None, "internal steps per communication step, 1 .. 10000"),
     ("u", INPUT, CONT, Real, "m", "deck surface under the wheel at the end of the step (up)"),
     ("ud", INPUT, CONT, Real, "m/s", "total rate of u (eq. 3) at the end of the step"),
     ("udd", INPUT, CONT, Real, "m/s2", "total acceleration of u (eq. 4) at the end of the step"),
@@ -127,8 +128,12 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
             if self.contact == "compliant" else None
         self._stepper = check(make_stepper, self.integrator, self.theta)
         substeps = self.substeps
-        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-            problems.append(f"parameter 'substeps' = {substeps!r}: must be a whole number >= 1")
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or not 1 <= substeps <= MAX_SUBSTEPS:
+            problems.append(f"parameter 'substeps' = {substeps!r}: must be a whole number 1 .. {MAX_SUBSTEPS}")
+        if not problems and not math.isfinite((self.M1 + self.M2) * self.g):
+            largest = max(("M1", "M2", "g"), key=lambda n: abs(getattr(self, n)))
+            problems.append(f"parameter '{largest}' = {getattr(self, largest)!r}: the weight (M1 + M2) g "
+                            "is beyond floating-point range")
         if problems:
             raise ValueError("; ".join(problems))
 
@@ -136,7 +141,7 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         self._fleet = Fleet.of([self._vehicle])
         self._speed = SpeedLaw(self.v0, self.a0, self.x0)
         self._compliant = self.contact == "compliant"
-        u, ud, udd = float(self.u), float(self.ud), float(self.udd)
+        u, ud, udd, _ = self._checked_inputs()
         self.y1, self.y1d, self.y2, self.y2d = u, ud, u, 0.0
         self._mode = CONTACT if self._compliant else self._checked_mode()
         if self._compliant:
@@ -152,7 +157,7 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
 
     # -- one communication step -------------------------------------------------------------
     def advance(self, t, h):
-        u1, ud1, udd1, P1 = float(self.u), float(self.ud), float(self.udd), float(self.P)
+        u1, ud1, udd1, P1 = self._checked_inputs()
         u0, ud0, udd0, P0 = self._u0, self._ud0, self._udd0, self._P0
         if not self._compliant:
             self._switch(self._checked_mode(), u0, ud0, udd0, P0)
@@ -184,6 +189,14 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         self._u0, self._ud0, self._udd0, self._P0 = u1, ud1, udd1, P1
 
     # -- pieces ------------------------------------------------------------------------------
+    def _checked_inputs(self):
+        """u, ud, udd, P as floats; ValueError naming the first that is not finite."""
+        values = tuple(float(getattr(self, name)) for name in ("u", "ud", "udd", "P"))
+        for name, value in zip(("u", "ud", "udd", "P"), values):
+            if not math.isfinite(value):
+                raise ValueError(f"input '{name}' = {value!r}: must be finite")
+        return values
+
     def _checked_mode(self) -> int:
         mode = self.mode
         if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or mode not in (CONTACT, FLIGHT, IMPACT):
@@ -240,7 +253,7 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         self.x = float(self._speed.position(t, self.offset))
         self.v = float(self._speed.speed(t))
         self.a = float(self.a0)
-        for name in ("p_c", "y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "gap"):
+        for name in ("p_c", "y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "gap", "x", "v"):
             if not math.isfinite(getattr(self, name)):
                 raise FloatingPointError(f"output {name} = {getattr(self, name)!r} is not finite")
 

@@ -17,9 +17,10 @@ import numpy as np
 from .errors import ParameterError
 
 __all__ = ["END_CONDITIONS", "Beam", "dynamic_stiffness", "clamped_member_count",
-           "count_below", "natural_frequencies"]
+           "count_below", "natural_frequencies", "MAX_FREQUENCIES"]
 
 END_CONDITIONS = ("pinned", "clamped", "free")
+MAX_FREQUENCIES = 100_000   # natural_frequencies(beam, n): n at most this (~20 s)
 
 # Below this lambda the F_i come from power series in u = lambda^4: the closed forms
 # lose about eps/lambda^4 in the denominator cosh(l)cos(l) - 1 ~ -lambda^4/6.
@@ -378,6 +379,22 @@ def natural_frequencies(beam: Beam, n: int) -> np.ndarray:
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ParameterError("n", n, "must be an integer >= 1")
+    if n > MAX_FREQUENCIES:
+        raise ParameterError("n", n, f"must be at most {MAX_FREQUENCIES}")
+    # values of spans, EI, rhoA far apart (1e-300 m next to 25 m, EI = 1e308) overflow the
+    # dynamic stiffness matrix: that is reported as a bad beam, never as a LinAlgError or NaN
+    with np.errstate(all="ignore"):
+        try:
+            omega = _bisect_frequencies(beam, int(n))
+        except np.linalg.LinAlgError:
+            omega = None
+    if omega is None or not (np.isfinite(omega).all() and (omega > 0).all()):
+        raise ParameterError("spans", beam.spans, f"with EI = {beam.EI} and rhoA = {beam.rhoA} the natural "
+                             "frequencies are beyond floating-point range")
+    return omega
+
+
+def _bisect_frequencies(beam: Beam, n: int) -> np.ndarray:
     l, EI, rhoA = (np.asarray(v) for v in (beam.spans, beam.EI, beam.rhoA))
     # J >= J0 >= sum(floor(lam_r/pi) - 1): this omega certainly has n roots below it
     top = (np.pi * (n + 2 * beam.n_spans) / np.sum(l * (rhoA / EI) ** 0.25)) ** 2

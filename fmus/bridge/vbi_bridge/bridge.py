@@ -57,7 +57,13 @@ class ModalBridge:
             if not 0.0 <= x <= length:
                 raise ParameterError("monitors", x, f"must lie on the bridge, 0 <= x <= {length:g} m")
         object.__setattr__(self, "monitors", monitors)
-        object.__setattr__(self, "_c", 2.0 * zeta * self.modes.omega * self.modes.mass)
+        with np.errstate(over="ignore"):
+            c = 2.0 * zeta * self.modes.omega * self.modes.mass
+        if not np.isfinite(c).all():   # a ratio like 1e300: finite, but its modal dashpot is not
+            i = int(np.flatnonzero(~np.isfinite(c))[0])
+            raise ParameterError(f"damping[{i}]" if np.ndim(self.damping) else "damping", float(zeta[i]),
+                                 f"gives a modal damping coefficient {c[i]!r} N s/m: must be finite")
+        object.__setattr__(self, "_c", c)
         phi, _, phi2 = self.modes.shapes(np.asarray(monitors), (0, 1, 2))
         EI = np.asarray(self.modes.beam.EI)[self.modes.beam.locate(np.asarray(monitors))[0]]
         object.__setattr__(self, "_monitor_shapes", (phi, phi2 * EI))

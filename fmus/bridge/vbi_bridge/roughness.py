@@ -31,13 +31,15 @@ from .errors import ParameterError, check_finite, check_nonnegative, check_posit
 
 __all__ = [
     "Smooth", "Harmonic", "ISO8608", "Profile", "make_roughness",
-    "ISO8608_GD0", "ISO8608_N0", "PROFILE_MIN_POINTS",
+    "ISO8608_GD0", "ISO8608_N0", "ISO8608_MAX_WAVES", "PROFILE_MIN_POINTS",
 ]
 
 #: ISO 8608 reference spatial frequency n0 (cycles/m).
 ISO8608_N0 = 0.1
 #: ISO 8608 geometric-mean displacement PSD G_d(n0) per road class (m³).
 ISO8608_GD0 = {c: 16e-6 * 4.0 ** i for i, c in enumerate("ABCDEFGH")}
+#: Most harmonic components of an ISO8608 realisation (its arrays are a few of this size).
+ISO8608_MAX_WAVES = 1_000_000
 #: Fewest samples a measured profile may have (scipy's smoothing spline needs 5).
 PROFILE_MIN_POINTS = 5
 
@@ -218,6 +220,8 @@ class ISO8608:
         set_(self, "n_min", n_min)
         set_(self, "n_max", n_max)
         set_(self, "n_waves", _integer("n_waves", self.n_waves, 1))
+        if self.n_waves > ISO8608_MAX_WAVES:
+            raise ParameterError("n_waves", self.n_waves, f"must be at most {ISO8608_MAX_WAVES}")
         if self.Gd0 is not None:
             set_(self, "Gd0", check_positive("Gd0", self.Gd0))
 

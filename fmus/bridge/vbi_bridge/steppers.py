@@ -25,6 +25,9 @@ from .errors import ParameterError
 
 __all__ = ["Stepper", "make_stepper"]
 
+#: Largest Wilson theta accepted (1.4 is the paper's; beyond ~2 accuracy is poor anyway).
+MAX_THETA = 10.0
+
 
 @dataclass(frozen=True)
 class Stepper:
@@ -53,6 +56,8 @@ class Stepper:
                 raise ParameterError(field, value, "must be a positive finite number")
         if self.theta < 1:
             raise ParameterError("theta", self.theta, "must be >= 1 (>= 1.37 for unconditional stability)")
+        if self.theta > MAX_THETA:   # loads extrapolated that far past the step: singular or overflowing
+            raise ParameterError("theta", self.theta, f"must be at most {MAX_THETA:g}")
 
     @classmethod
     def wilson(cls, theta: float = 1.4) -> "Stepper":

@@ -32,6 +32,8 @@ class SpeedLaw:
 
     def position(self, t, offset=0.0):
         """x(t) of a vehicle ``offset`` metres behind the front (m)."""
+        if self.a == 0:   # no 0 * inf where t^2 overflows
+            return self.x0 - offset + self.v0 * np.asarray(t, dtype=float)
         return self.x0 - offset + self.v0 * t + 0.5 * self.a * np.square(t)
 
     def speed(self, t):
