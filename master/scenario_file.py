@@ -264,7 +264,14 @@ def _fundamental(beam) -> float:
     """omega_1 (rad/s): paper_scenario's closed form for one pinned-pinned span, else the DSM."""
     if beam.n_spans == 1 and beam.left == beam.right == "pinned":
         span, EI, rhoA = beam.spans[0], beam.EI[0], beam.rhoA[0]
-        return math.pi**2 * math.sqrt(EI / (rhoA * span**4))
+        try:   # the very expression of paper_scenario (same bits), guarded
+            omega = math.pi**2 * math.sqrt(EI / (rhoA * span**4))
+        except (ArithmeticError, ValueError):
+            omega = math.inf
+        if not (math.isfinite(omega) and omega > 0):
+            raise ParameterError("bridge.spans", span, f"with EI = {EI:g} and rhoA = {rhoA:g} the natural "
+                                 "frequency is beyond floating-point range")
+        return omega
     return float(natural_frequencies(beam, 1)[0])
 
 

@@ -219,13 +219,17 @@ FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranc
     return track(g, impl.SetupExperiment(g->real, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime));
 }
 
-FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
-    Guard *g = c;
-    fmi2Status s = usable(g, IN(INSTANTIATED), "fmi2EnterInitializationMode");
+/* a call that moves the instance from one phase to the next */
+static fmi2Status transition(Guard *g, unsigned from, fmi2Status (*call)(fmi2Component), Phase to, const char *name) {
+    fmi2Status s = usable(g, from, name);
     if (s != fmi2OK) return s;
-    s = track(g, impl.EnterInitializationMode(g->real));
-    if (s <= fmi2Warning) g->phase = INITIALIZING;
+    s = track(g, call(g->real));
+    if (s <= fmi2Warning) g->phase = to;
     return s;
+}
+
+FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    return transition(c, IN(INSTANTIATED), impl.EnterInitializationMode, INITIALIZING, "fmi2EnterInitializationMode");
 }
 
 FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
@@ -247,21 +251,11 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 }
 
 FMI2_Export fmi2Status fmi2Terminate(fmi2Component c) {
-    Guard *g = c;
-    fmi2Status s = usable(g, IN(STEPPING), "fmi2Terminate");
-    if (s != fmi2OK) return s;
-    s = track(g, impl.Terminate(g->real));
-    if (s <= fmi2Warning) g->phase = TERMINATED;
-    return s;
+    return transition(c, IN(STEPPING), impl.Terminate, TERMINATED, "fmi2Terminate");
 }
 
 FMI2_Export fmi2Status fmi2Reset(fmi2Component c) {
-    Guard *g = c;
-    fmi2Status s = usable(g, ANY_LIVE, "fmi2Reset");
-    if (s != fmi2OK) return s;
-    s = track(g, impl.Reset(g->real));
-    if (s <= fmi2Warning) g->phase = INSTANTIATED;
-    return s;
+    return transition(c, ANY_LIVE, impl.Reset, INSTANTIATED, "fmi2Reset");
 }
 
 FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
