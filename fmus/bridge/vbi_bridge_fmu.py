@@ -19,7 +19,7 @@ from pythonfmu.enums import Fmi2Status
 from vbi_bridge.beam import Beam
 from vbi_bridge.bridge import ModalBridge
 from vbi_bridge.errors import ParameterError
-from vbi_bridge.fmu_support import SlaveSupport, parse_floats
+from vbi_bridge.fmu_support import MAX_SUBSTEPS, SlaveSupport, finite_inputs, parse_floats
 from vbi_bridge.modes import modal_basis
 from vbi_bridge.roughness import make_roughness
 from vbi_bridge.steppers import make_stepper
@@ -28,7 +28,6 @@ PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causali
 FIXED, CONT, DISC, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete, Fmi2Initial.exact
 
 ROUGHNESS_KINDS = ("none", "harmonic", "iso8608", "profile")
-MAX_SUBSTEPS = 10_000
 # kernel ParameterError.field -> the FMU parameter a user has to change
 _FIELD_TO_PARAMETER = {
     "left": "left_end", "right": "right_end", "ends": "left_end/right_end", "n": "n_modes",
@@ -60,6 +59,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         if isinstance(modal, bool) or int(modal) != modal or modal < 0:
             raise ValueError(f"modal = {modal!r}: must be a whole number >= 0 (set at build time)")
         self.n_axles, self.n_slots, self.n_modal = int(axles), int(monitors), int(modal)
+        self._input_names = tuple(f"{q}_{i}" for q in ("x", "v", "a", "F") for i in range(1, self.n_axles + 1))
         self.error = ""
         self._t, self._initialized = 0.0, False
 
@@ -233,13 +233,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
     def _inputs(self):
         """Inputs as arrays (N,): x, v, a at the step start, F at its end; ValueError naming
         the first input that is not finite."""
-        values = tuple(np.array([getattr(self, f"{name}_{i}") for i in range(1, self.n_axles + 1)], dtype=float)
-                       for name in ("x", "v", "a", "F"))
-        for name, value in zip(("x", "v", "a", "F"), values):
-            bad = np.flatnonzero(~np.isfinite(value))
-            if bad.size:
-                raise ValueError(f"input '{name}_{bad[0] + 1}' = {float(value[bad[0]])!r}: must be finite")
-        return values
+        return tuple(np.array(finite_inputs(self, self._input_names)).reshape(4, self.n_axles))
 
     @staticmethod
     def _position(x0, v0, a0, s):

@@ -18,7 +18,7 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, In
 from pythonfmu.default_experiment import DefaultExperiment
 
 from vbi_vehicle.errors import ParameterError, check_finite, check_nonnegative, check_positive
-from vbi_vehicle.fmu_support import SlaveSupport
+from vbi_vehicle.fmu_support import MAX_SUBSTEPS, SlaveSupport, finite_inputs
 from vbi_vehicle.kinematics import SpeedLaw
 from vbi_vehicle.steppers import make_stepper
 from vbi_vehicle.tyre import Tyre, step_compliant_ends
@@ -29,7 +29,6 @@ FIXED, CONT, DISC, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fm
 
 CONTACT, FLIGHT, IMPACT = 1, 2, 3
 CONTACT_MODELS = ("rigid", "compliant")
-MAX_SUBSTEPS = 10_000
 
 # name, causality, variability, type, unit, description
 VARIABLES = (
@@ -141,7 +140,7 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         self._fleet = Fleet.of([self._vehicle])
         self._speed = SpeedLaw(self.v0, self.a0, self.x0)
         self._compliant = self.contact == "compliant"
-        u, ud, udd, _ = self._checked_inputs()
+        u, ud, udd, _ = finite_inputs(self, ("u", "ud", "udd", "P"))
         self.y1, self.y1d, self.y2, self.y2d = u, ud, u, 0.0
         self._mode = CONTACT if self._compliant else self._checked_mode()
         if self._compliant:
@@ -157,7 +156,7 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
 
     # -- one communication step -------------------------------------------------------------
     def advance(self, t, h):
-        u1, ud1, udd1, P1 = self._checked_inputs()
+        u1, ud1, udd1, P1 = finite_inputs(self, ("u", "ud", "udd", "P"))
         u0, ud0, udd0, P0 = self._u0, self._ud0, self._udd0, self._P0
         if not self._compliant:
             self._switch(self._checked_mode(), u0, ud0, udd0, P0)
@@ -189,14 +188,6 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         self._u0, self._ud0, self._udd0, self._P0 = u1, ud1, udd1, P1
 
     # -- pieces ------------------------------------------------------------------------------
-    def _checked_inputs(self):
-        """u, ud, udd, P as floats; ValueError naming the first that is not finite."""
-        values = tuple(float(getattr(self, name)) for name in ("u", "ud", "udd", "P"))
-        for name, value in zip(("u", "ud", "udd", "P"), values):
-            if not math.isfinite(value):
-                raise ValueError(f"input '{name}' = {value!r}: must be finite")
-        return values
-
     def _checked_mode(self) -> int:
         mode = self.mode
         if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or mode not in (CONTACT, FLIGHT, IMPACT):

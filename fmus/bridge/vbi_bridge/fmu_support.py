@@ -24,7 +24,7 @@ import traceback
 
 import numpy as np
 
-__all__ = ["SlaveSupport", "parse_floats", "TIME_RTOL"]
+__all__ = ["SlaveSupport", "parse_floats", "finite_inputs", "TIME_RTOL", "MAX_SUBSTEPS"]
 
 # attributes of pythonfmu's Fmi2Slave that must not be replaced on restore (the C side
 # holds the log list; ``vars`` holds getters closed over ``self``)
@@ -33,6 +33,7 @@ INFRA_ATTRS = frozenset({"vars", "log_queue", "instance_name", "resources", "vis
                          "default_experiment"})
 _IMMUTABLE = (int, float, complex, str, bytes, bool, type(None), frozenset, tuple)
 TIME_RTOL = 1e-9  # a step must start where the last one ended, to this fraction of the step (or 4 ulps)
+MAX_SUBSTEPS = 10_000   # internal steps per communication step: more would hang the host
 
 
 def _copy(value):
@@ -54,6 +55,15 @@ def parse_floats(field: str, text) -> tuple:
         raise ValueError(f"parameter '{field}' = {text!r}: not a list of numbers") from None
     if not all(math.isfinite(v) for v in values):
         raise ValueError(f"parameter '{field}' = {text!r}: every entry must be finite")
+    return values
+
+
+def finite_inputs(slave, names) -> tuple:
+    """The inputs ``names`` of ``slave`` as floats; ValueError naming the first that is not finite."""
+    values = tuple(float(getattr(slave, name)) for name in names)
+    for name, value in zip(names, values):
+        if not math.isfinite(value):
+            raise ValueError(f"input '{name}' = {value!r}: must be finite")
     return values
 
 
