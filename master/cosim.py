@@ -457,7 +457,7 @@ class CosimSystem:
         mode = state.mode
         on = (mode != AHEAD) & (mode != GONE)
         unknown = np.flatnonzero((mode == CONTACT) | (mode == TYRE))
-        F = np.zeros(N)
+        F = np.where(mode == AHEAD, self.weight, 0.0)   # on the approach: its load on the road
         F[unknown] = state.F[unknown]
         if state.F_rate is not None and h > EPS_STEP * self.h_macro * 1.5:
             F[unknown] += state.F_rate[unknown] * h      # linear extrapolation as the first guess

@@ -156,18 +156,21 @@ class CoupledSystem:
         if len(entering):
             u = self.bridge.surface(state.q, state.qd, state.qdd, self.positions(t)[entering],
                                     self.speed.speed(t), self.speed.acceleration(t))[0]
+            # the wheel force starts from the axle load it carried on the approach (an FMU
+            # master passes it on to the bridge, which ignores forces off the deck)
             mode[entering], F[entering] = (CONTACT if self.tyre is None else TYRE), self.weight[entering]
             y1[entering], y2[entering], y2d[entering] = u, u, 0.0
         mode[leaving], F[leaving] = GONE, 0.0
         return self.equilibrate(replace(state, mode=mode, F=F, y1=y1, y2=y2, y2d=y2d))
 
     def equilibrate(self, state: State) -> State:
-        """Consistent accelerations and contact forces at the instant ``state.t``."""
+        """The state at the instant ``state.t`` after a switch: the limit of a vanishing step
+        (``Stepper.step`` with h = 0), which is what the FMUs take as a very short step."""
         return self.advance(state, 0.0)
 
     # -- the step ------------------------------------------------------------------------
     def advance(self, state: State, h: float) -> State:
-        """Advance by ``h`` (s) with the vehicles' modes fixed; ``h = 0`` equilibrates."""
+        """Advance by ``h`` (s) with the vehicles' modes fixed; ``h = 0`` is an instant."""
         st, theta = self.stepper, self.stepper.theta
         t0, t1 = state.t, state.t + h
         mode = state.mode
@@ -179,9 +182,6 @@ class CoupledSystem:
         loaded = np.concatenate([X, I])
         nC, nX = len(C), len(X)
 
-        def colloc(x0, x1):
-            return x1 if h == 0 else x0 + theta * (x1 - x0)
-
         # Batch columns: F_1 = 0, then each unknown wheel force in turn set to its axle load;
         # the step is affine in F_1, so the columns give it exactly.
         scale = self.weight[X]
@@ -189,21 +189,21 @@ class CoupledSystem:
         F1[:nX, 1:] = np.diag(scale)
         F1[nX:, :] = np.array([state.pulses[s](t1) for s in I])[:, None]
         x_tau = self.positions(t0 + theta * h)[loaded]
-        F_tau = colloc(state.F[loaded][:, None], F1)
+        F_tau = st.at_collocation(state.F[loaded][:, None], F1)
         q, qd, qdd = self.bridge.step(h, state.q[:, None], state.qd[:, None], state.qdd[:, None], x_tau, F_tau)
 
         x1, v1, a1 = self.positions(t1), self.speed.speed(t1), self.speed.acceleration(t1)
         u, ud, udd = self.bridge.surface(q, qd, qdd, x1[X], v1, a1)
         fleet_c = self.fleet.take(C)
         y2, y2d, y2dd = step_contact(st, h, fleet_c, state.y2[C][:, None], state.y2d[C][:, None],
-                                     state.y2dd[C][:, None], colloc(state.y1[C][:, None], u[:nC]),
-                                     colloc(state.y1d[C][:, None], ud[:nC]))
+                                     state.y2dd[C][:, None], st.at_collocation(state.y1[C][:, None], u[:nC]),
+                                     st.at_collocation(state.y1d[C][:, None], ud[:nC]))
         cols = dict(q=q, qd=qd, qdd=qdd, u=u, ud=ud, udd=udd, y2=y2, y2d=y2d, y2dd=y2dd)
         if len(T):
             Y, Yd, Ydd = (np.stack([getattr(state, a)[T], getattr(state, b)[T]], -1)[:, None, :]
                           for a, b in (("y1", "y2"), ("y1d", "y2d"), ("y1dd", "y2dd")))
             Y, Yd, Ydd = step_free(st, h, self.fleet.take(T), Y, Yd, Ydd,
-                                   colloc(state.F[T][:, None], F1[nC:nX]), self.g)
+                                   st.at_collocation(state.F[T][:, None], F1[nC:nX]), self.g)
             cols.update(TY=Y, TYd=Yd, TYdd=Ydd)
         F_x = self._interface(cols, C, T, scale)
         if nX:
@@ -234,7 +234,7 @@ class CoupledSystem:
             Y = np.stack([state.y1[A], state.y2[A]], -1)
             Yd = np.stack([state.y1d[A], state.y2d[A]], -1)
             Ydd = np.stack([state.y1dd[A], state.y2dd[A]], -1)
-            Y, Yd, Ydd = step_free(st, h, self.fleet.take(A), Y, Yd, Ydd, colloc(P0, P1), self.g)
+            Y, Yd, Ydd = step_free(st, h, self.fleet.take(A), Y, Yd, Ydd, st.at_collocation(P0, P1), self.g)
             new["y1"][A], new["y2"][A] = Y[:, 0], Y[:, 1]
             new["y1d"][A], new["y2d"][A] = Yd[:, 0], Yd[:, 1]
             new["y1dd"][A], new["y2dd"][A] = Ydd[:, 0], Ydd[:, 1]

@@ -140,7 +140,7 @@ class _Runner:
     def separate(self, s):
         """Switch vehicle s to free flight at p_c = 0 (eqs. 51-53)."""
         sysm, before = self.system, self.state
-        after = sysm.equilibrate(before.with_vehicle(s, mode=FLIGHT, F=0.0))
+        after = sysm.equilibrate(before.with_vehicle(s, mode=FLIGHT))
         x = float(sysm.positions(before.t)[s])
         self.recorder.separation_started(
             s, before.t, x, pc_at_start=float(before.F[s]),

@@ -295,15 +295,17 @@ def test_separation_keeps_accelerations_continuous_at_zero_force(make):
 
 
 def test_leaving_contact_under_load_re_equilibrates(make):
-    """At rest on the deck p_c = W; switched to flight the wheel's acceleration jumps to the
-    free value -W/M1 (the preload of eq. 51) while position and velocity stay."""
+    """At rest on the deck p_c = W; switched to flight the force on the wheel falls linearly
+    from W to 0 over the step (as the bridge sees it fall), so at its end the wheel's
+    acceleration is the free value -W/M1 (the preload of eq. 51) and its velocity
+    -W h / 2 M1, the ramp's exact integral, while its position has not moved."""
     W = (PARAMS["M1"] + PARAMS["M2"]) * PARAMS["g"]
     fmu = make(PARAMS, u=0.0, ud=0.0, udd=0.0, mode=1)
     assert fmu.get("p_c", "y1dd", "y2dd") == pytest.approx([W, 0.0, 0.0])
     fmu.step(1e-9, mode=2)
     y1, y1d, y1dd, y2dd = fmu.get("y1", "y1d", "y1dd", "y2dd")
     assert y1dd == pytest.approx(-W / PARAMS["M1"], rel=1e-6) and abs(y2dd) < 1e-3
-    assert abs(y1) < 1e-15 and y1d == pytest.approx(-W / PARAMS["M1"] * 1e-9, rel=1e-6)
+    assert abs(y1) < 1e-15 and y1d == pytest.approx(-W / PARAMS["M1"] * 1e-9 / 2, rel=1e-9)
 
 
 def test_flight_to_impact_with_no_force_continues_the_flight_exactly(make):
@@ -321,7 +323,7 @@ def test_re_attach_takes_the_surface_motion(make):
     """Flight -> contact: y1, y1', y1'' become the surface's at the switch, p_c follows eq. 1."""
     fmu = make(PARAMS, u=0.0, ud=4e-2, mode=1)
     run(fmu, 0.0, 5, 1e-3, mode=2)
-    y2_before = fmu.get("y2")[0]
+    y1_before, y1d_before, y2_before, y2d_before, y2dd_before = fmu.get("y1", "y1d", "y2", "y2d", "y2dd")
     u0, ud0, udd0 = surface(fmu.t)
     state = fmu.fmu.getFMUstate()
     fmu.step(1e-12, u=u0, ud=ud0, udd=udd0, mode=1)          # an instant of contact
@@ -330,8 +332,12 @@ def test_re_attach_takes_the_surface_motion(make):
     assert p_c == pytest.approx((PARAMS["M1"] + PARAMS["M2"]) * PARAMS["g"] + PARAMS["M1"] * udd0
                                 + PARAMS["M2"] * y2dd, rel=1e-12)
     # the body acceleration is eq. 34's at that instant
-    y2d = fmu.get("y2d")[0]
-    assert PARAMS["M2"] * y2dd == pytest.approx(-PARAMS["c"] * (y2d - ud0) - PARAMS["k"] * (y2 - u0), rel=1e-6)
+    # the body: the limit of a vanishing Wilson step (theta 1.4) with the wheel's motion
+    # taken from its flight state to the surface's over the step
+    theta = 1.4
+    y1_tau, y1d_tau = y1_before + theta * (u0 - y1_before), y1d_before + theta * (ud0 - y1d_before)
+    y2dd_tau = (PARAMS["c"] * (y1d_tau - y2d_before) + PARAMS["k"] * (y1_tau - y2_before)) / PARAMS["M2"]
+    assert y2dd == pytest.approx(y2dd_before + (y2dd_tau - y2dd_before) / theta, rel=1e-6)
     fmu.fmu.setFMUstate(state)
     fmu.fmu.freeFMUstate(state)
 
@@ -355,7 +361,8 @@ def test_compliant_contact_matches_the_kernel(make):
     fmu = make(dict(PARAMS, contact="compliant", tyre_law="hertz", tyre_k=3e10, tyre_c=1e5, tyre_exponent=1.5),
                u=0.0, ud=4e-2, udd=0.0, mode=2)
     Y, Yd = np.zeros((1, 2)), np.array([[4e-2, 0.0]])
-    Y, Yd, Ydd, F = step_compliant_ends(st, 0.0, fleet, tyre, Y, Yd, Yd * 0, [0.0], [0.0], [4e-2], PARAMS["g"])
+    Y, Yd, Ydd, F = step_compliant_ends(st.consistent, 0.0, fleet, tyre, Y, Yd, Yd * 0, [0.0], [0.0], [4e-2],
+                                        PARAMS["g"])
     assert fmu.get("p_c")[0] == F[0] == (PARAMS["M1"] + PARAMS["M2"]) * PARAMS["g"]
     for i in range(30):
         cur = surface((i + 1) * h)
@@ -385,14 +392,16 @@ def test_compliant_contact_reproduces_the_monolithic_vehicle_through_separation(
     landings = np.count_nonzero(np.diff((F_ref > 0).astype(int)) == 1)
     assert np.count_nonzero(F_ref == 0.0) > 20 and landings >= 5     # it separates and lands again
     veh = sc.vehicles[0]
+    # at rest on the approach at the deck's entry level, then on the deck in an instant (a
+    # very short step), as the co-simulation master puts it there
+    approach = float(sc.roughness(np.array([0.0]))[0][0])
     fmu = make(dict(M1=veh.M1, M2=veh.M2, k=veh.k, c=veh.c, g=sc.g, v0=sc.speed.v0, integrator=integrator,
-                    contact="compliant", tyre_law="linear", tyre_k=1e10, tyre_c=0.0),
-               u=hist[0].u[0], ud=hist[0].ud[0])
+                    contact="compliant", tyre_law="linear", tyre_k=1e10, tyre_c=0.0), u=approach, ud=0.0)
+    fmu.step(1e-12 * h, u=hist[0].u[0], ud=hist[0].ud[0])
     got = [fmu.get("y1", "y2", "p_c")]
     contact = [fmu.fmu.getInteger([fmu.vr["in_contact"]])[0]]
     for prev, s in zip(hist, hist[1:]):
-        fmu.t = prev.t
-        fmu.step(h, u=s.u[0], ud=s.ud[0])
+        fmu.step(s.t - fmu.t, u=s.u[0], ud=s.ud[0])
         got.append(fmu.get("y1", "y2", "p_c"))
         contact.append(fmu.fmu.getInteger([fmu.vr["in_contact"]])[0])
     got = np.array(got)

@@ -69,11 +69,26 @@ def test_batch_columns_superpose():
         np.testing.assert_allclose(col[:, 0] + col[:, 1], p, rtol=1e-13)
 
 
-def test_zero_step_gives_equilibrium_acceleration():
+def test_consistent_zero_step_gives_equilibrium_acceleration():
     st = Stepper.wilson(1.4)
-    _, _, a = st.step(0.0, np.array([2.0]), np.array([1.0]), np.array([8.0]),
-                      np.array([0.5]), np.array([1.0]), np.array([99.0]), np.array([10.0]))
-    assert a[0] == pytest.approx((10.0 - 1.0 - 4.0) / 2.0)
+    _, _, a = st.consistent.step(0.0, np.array([2.0]), np.array([1.0]), np.array([8.0]),
+                                 np.array([0.5]), np.array([1.0]), np.array([99.0]), np.array([10.0]))
+    assert a[0] == pytest.approx((10.0 - 1.0 - 4.0) / 2.0, rel=1e-15)
+
+
+@pytest.mark.parametrize("stepper", [Stepper.wilson(1.4), Stepper.newmark()])
+def test_zero_step_is_the_limit_of_vanishing_steps(stepper):
+    """An instant (h = 0) is what a master gets from a very short step: x, v kept and
+    a + (a_eq - a)/theta, a_eq the equilibrium acceleration (a_eq itself for Newmark)."""
+    m, c, k = np.array([2.0]), np.array([1.0]), np.array([8.0])
+    x, v, a, f = np.array([0.5]), np.array([1.0]), np.array([99.0]), np.array([10.0])
+    a_eq = (10.0 - 1.0 - 4.0) / 2.0
+    x0, v0, a0 = stepper.step(0.0, m, c, k, x, v, a, f)
+    assert (x0[0], v0[0]) == (0.5, 1.0)
+    assert a0[0] == pytest.approx(99.0 + (a_eq - 99.0) / stepper.theta, rel=1e-15)
+    for h in (1e-6, 1e-8):
+        xh, vh, ah = stepper.step(h, m, c, k, x, v, a, f)
+        assert abs(ah[0] - a0[0]) < 1e3 * h * abs(a0[0]) and abs(vh[0] - v0[0]) < 1e3 * h
 
 
 def test_bad_parameters_named():

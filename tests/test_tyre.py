@@ -91,7 +91,7 @@ def at_rest_on(form, u, ud, stepper, tyre, fleet=FLEET):
     Y = np.column_stack([np.broadcast_to(u, n), np.broadcast_to(u, n)]).astype(float)
     Yd = np.column_stack([np.broadcast_to(ud, n), np.zeros(n)]).astype(float)
     surf = (np.broadcast_to(u, n), np.broadcast_to(ud, n))
-    return advance(form, stepper, 0.0, fleet, tyre, Y, Yd, np.zeros_like(Y), np.zeros(n), surf, surf)
+    return advance(form, stepper.consistent, 0.0, fleet, tyre, Y, Yd, np.zeros_like(Y), np.zeros(n), surf, surf)
 
 
 @pytest.mark.parametrize("form", FORMS)
@@ -118,7 +118,7 @@ def compliant_vs_rigid(form, stepper, tyre, h=1e-3, n=400):
     u0, ud0, _ = surface(0.0)
     Y, Yd, Ydd, F = at_rest_on(form, u0, ud0, stepper, tyre)
     y2, y2d = np.array([u0]), np.zeros(1)
-    y2dd = step_contact(stepper, 0.0, FLEET, y2, y2d, np.zeros(1), np.array([u0]), np.array([ud0]))[2]
+    y2dd = step_contact(stepper.consistent, 0.0, FLEET, y2, y2d, np.zeros(1), np.array([u0]), np.array([ud0]))[2]
     err = ref = 0.0
     for i in range(n):
         (a, ad, _), (b, bd, _) = surface(i * h), surface((i + 1) * h)
@@ -192,7 +192,7 @@ def bounce_energy_error(form, tyre, n, T=0.3, H=0.05):
             + 0.5 * veh.k * (y2 - y1) ** 2 + tyre_pot
 
     Y, Yd, still = np.full((1, 2), H), np.zeros((1, 2)), (np.zeros(1), np.zeros(1))
-    Y, Yd, Ydd, F = advance(form, st, 0.0, fleet, tyre, Y, Yd, Yd, np.zeros(1), still, still)
+    Y, Yd, Ydd, F = advance(form, st.consistent, 0.0, fleet, tyre, Y, Yd, Yd, np.zeros(1), still, still)
     E0, worst, loaded = energy(Y, Yd), 0.0, []
     for _ in range(n):
         Y, Yd, Ydd, F = advance(form, st, h, fleet, tyre, Y, Yd, Ydd, F, still, still)

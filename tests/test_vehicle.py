@@ -14,7 +14,7 @@ G = 9.81
 def fly(stepper, n, t_end, y0):
     fleet = Fleet.of([VEH])
     Y, Yd = np.array([[y0[0], y0[2]]]), np.array([[y0[1], y0[3]]])
-    Ydd = step_free(stepper, 0.0, fleet, Y, Yd, np.zeros_like(Y), np.zeros(1), G)[2]
+    Ydd = step_free(stepper.consistent, 0.0, fleet, Y, Yd, np.zeros_like(Y), np.zeros(1), G)[2]
     out = [Y[0].copy()]
     for _ in range(n):
         Y, Yd, Ydd = step_free(stepper, t_end / n, fleet, Y, Yd, Ydd, np.zeros(1), G)

@@ -143,14 +143,18 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         u, ud, udd, _ = finite_inputs(self, ("u", "ud", "udd", "P"))
         self.y1, self.y1d, self.y2, self.y2d = u, ud, u, 0.0
         self._mode = CONTACT if self._compliant else self._checked_mode()
+        initial = self._stepper.consistent     # its zero step gives consistent accelerations
         if self._compliant:
-            self._step_compliant(0.0, u, ud)
+            self._step_compliant(0.0, u, ud, initial)
         elif self._mode == CONTACT:
-            self._attach(u, ud, udd)
+            self.y1dd = udd
+            y2dd = step_contact(initial, 0.0, self._fleet, *self._arr(self.y2, self.y2d, self.y2dd),
+                                *self._arr(u, ud))[2]
+            self.y2dd = float(y2dd[0])
+            self.p_c = float(contact_force(self.M1, self.M2, udd, self.y2dd, self.g))
         else:
-            self._P = float(self.P) if self._mode == IMPACT else 0.0
-            self._step_free(0.0, self._P)
-            self.p_c = self._P
+            self.p_c = float(self.P) if self._mode == IMPACT else 0.0
+            self._step_free(0.0, self.p_c, initial)
         self._finish_outputs(self._t, u, ud)
         self._u0, self._ud0, self._udd0, self._P0 = u, ud, udd, float(self.P)
 
@@ -159,7 +163,9 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         u1, ud1, udd1, P1 = finite_inputs(self, ("u", "ud", "udd", "P"))
         u0, ud0, udd0, P0 = self._u0, self._ud0, self._udd0, self._P0
         if not self._compliant:
-            self._switch(self._checked_mode(), u0, ud0, udd0, P0)
+            # a mode set by the master changes the equations from here on, not the state:
+            # the step (a very short one at a switch) carries the state into the new mode
+            self._mode = self._checked_mode()
         n, st = int(self.substeps), self._stepper
         dt = h / n
         for i in range(1, n + 1):
@@ -174,7 +180,8 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
                 # to its value at the end state, as the bridge sees the wheel force
                 self._step_compliant(dt, ub, udb)
             elif self._mode == CONTACT:
-                # the wheel rides the surface: y1, y1' are the surface at the sub-step start
+                # the wheel rides the surface from its state at the sub-step start (after a
+                # re-attach: its flight state), as master.coupled steps it
                 y2 = step_contact(st, dt, self._fleet, *self._arr(self.y2, self.y2d, self.y2dd),
                                   *self._arr(st.at_collocation(self.y1, ub), st.at_collocation(self.y1d, udb)))
                 self.y2, self.y2d, self.y2dd = (float(x[0]) for x in y2)
@@ -182,8 +189,8 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
                 self.p_c = float(contact_force(self.M1, self.M2, uddb, self.y2dd, self.g))
             else:
                 P = 0.0 if self._mode == FLIGHT else Pb
-                self._step_free(dt, st.at_collocation(self._P, P))
-                self._P = self.p_c = P
+                self._step_free(dt, st.at_collocation(self.p_c, P))   # p_c: the force at the start
+                self.p_c = P
         self._finish_outputs(t + h, u1, ud1)
         self._u0, self._ud0, self._udd0, self._P0 = u1, ud1, udd1, P1
 
@@ -194,42 +201,16 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
             raise ValueError(f"input 'mode' = {mode!r}: must be 1 (contact), 2 (flight) or 3 (impact)")
         return int(mode)
 
-    def _switch(self, new, u0, ud0, udd0, P0):
-        """Mode change at the step start (rigid contact), as the monolithic solver does it."""
-        old = self._mode
-        if new == old:
-            return
-        self._mode = new
-        if new == CONTACT:          # re-attach: the wheel takes the surface's motion now
-            self._attach(u0, ud0, udd0)
-            return
-        self._P = P0 if new == IMPACT else 0.0
-        self.p_c = self._P
-        if not (old == FLIGHT and new == IMPACT):
-            # leaving contact (or an impact ending in flight): free equations at this instant.
-            # Flight -> impact keeps the accelerations, as master.monolithic does (the pulse
-            # starts from 0, the force of the flight).
-            self._step_free(0.0, self._P)
-
-    def _attach(self, u, ud, udd):
-        """Wheel on the surface (u, u', u'') now; body accelerations consistent with it."""
-        self.y1, self.y1d, self.y1dd = u, ud, udd
-        y2dd = step_contact(self._stepper, 0.0, self._fleet, *self._arr(self.y2, self.y2d, self.y2dd),
-                            *self._arr(u, ud))[2]
-        self.y2dd = float(y2dd[0])
-        self.p_c = float(contact_force(self.M1, self.M2, udd, self.y2dd, self.g))
-        self._P = 0.0
-
-    def _step_free(self, dt, P_tau):
+    def _step_free(self, dt, P_tau, stepper=None):
         Y, Yd, Ydd = self._pairs()
-        Y, Yd, Ydd = step_free(self._stepper, dt, self._fleet, Y, Yd, Ydd, np.array([P_tau]), self.g)
+        Y, Yd, Ydd = step_free(stepper or self._stepper, dt, self._fleet, Y, Yd, Ydd, np.array([P_tau]), self.g)
         self._set_pairs(Y, Yd, Ydd)
 
-    def _step_compliant(self, dt, u1, ud1):
-        """Tyre contact to the (sub-)step end, where the surface is (u1, ud1); dt = 0 gives
-        the consistent accelerations and tyre force now."""
+    def _step_compliant(self, dt, u1, ud1, stepper=None):
+        """Tyre contact to the (sub-)step end, where the surface is (u1, ud1); dt = 0 is an
+        instant (Stepper.step), with ``stepper.consistent`` the consistent initial state."""
         Y, Yd, Ydd = self._pairs()
-        Y, Yd, Ydd, F1 = step_compliant_ends(self._stepper, dt, self._fleet, self._tyre, Y, Yd, Ydd,
+        Y, Yd, Ydd, F1 = step_compliant_ends(stepper or self._stepper, dt, self._fleet, self._tyre, Y, Yd, Ydd,
                                              np.array([self.p_c]), np.array([u1]), np.array([ud1]), self.g)
         self._set_pairs(Y, Yd, Ydd)
         self.p_c = float(F1[0])

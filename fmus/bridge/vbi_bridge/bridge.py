@@ -102,8 +102,10 @@ class ModalBridge:
         return u, ud, udd
 
     def equilibrium_acceleration(self, q, qd, x, F):
-        """q'' at an instant, for wheel forces F (N,) at x (N,)."""
-        return self.step(0.0, q, qd, np.zeros_like(q), x, F)[2]
+        """q'' that satisfies the modal equations at an instant, for wheel forces F (N,) at x (N,)."""
+        phi = self.modes.shapes(np.asarray(x, dtype=float), (0,))[0]
+        return self.stepper.consistent.step(0.0, self.modes.mass, self._c, self.modes.stiffness,
+                                            q, qd, np.zeros_like(q), -(phi @ F))[2]
 
     def monitor(self, q):
         """Deflection w (m, upward) and sagging moment EI w'' (N m) at the monitor points."""

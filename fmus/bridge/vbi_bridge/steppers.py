@@ -69,6 +69,12 @@ class Stepper:
         """Newmark average acceleration (trapezoidal rule)."""
         return cls("newmark", 0.25, 0.5, 1.0)
 
+    @property
+    def consistent(self) -> "Stepper":
+        """This stepper collocated at the step's end (theta = 1): its zero step gives the
+        acceleration that satisfies the equation of motion, for initial conditions."""
+        return Stepper(self.name, self.beta, self.gamma, 1.0)
+
     def at_collocation(self, f0, f1):
         """A quantity known at both ends of the step, extrapolated to ``t + theta*h``."""
         return f0 + self.theta * (f1 - f0)
@@ -79,7 +85,11 @@ class Stepper:
         Parameters
         ----------
         h : float
-            Step length (s), > 0; ``h == 0`` returns the consistent acceleration only.
+            Step length (s), >= 0.  ``h == 0`` is the limit of a vanishing step (an
+            instant, as a master takes it with a very short step): x and v are kept and
+            the acceleration moves 1/theta of the way to the one the equation of motion
+            gives at the load (all the way for Newmark).  ``consistent.step(0, ...)``
+            gives that acceleration itself (initial conditions).
         m, c, k : ndarray, shape (n,), (n, n) or (..., n, n)
             Mass, damping and stiffness at the collocation time: diagonal if 1-D (then
             the state may be (n,) or broadcast against it), else dense or a stack of
@@ -105,7 +115,7 @@ class Stepper:
             rhs = f_tau - _matvec(c, v_pred) - _matvec(k, x_pred)
             a_tau = np.linalg.solve(m + gain_c * c + gain_k * k, rhs[..., None])[..., 0]
         if h == 0:
-            return x, v, a_tau
+            return x, v, a + (a_tau - a) / self.theta
         a1 = a + (a_tau - a) / self.theta
         x1 = x + h * v + h * h * ((0.5 - self.beta) * a + self.beta * a1)
         v1 = v + h * ((1.0 - self.gamma) * a + self.gamma * a1)

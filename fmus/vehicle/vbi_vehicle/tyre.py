@@ -117,7 +117,7 @@ def step_compliant(stepper, h, fleet, tyre, Y, Yd, Ydd, u_tau, ud_tau, g=GRAVITY
 
     Parameters
     ----------
-    stepper : Stepper;  h : step (s), > 0, or 0 for the consistent accelerations only
+    stepper : Stepper;  h : step (s), >= 0 (0: an instant, see Stepper.step)
     fleet : Fleet of N vehicles;  tyre : Tyre
     Y, Yd, Ydd : (N, 2) arrays of (y1, y2) (m), their rates (m/s) and accelerations (m/s^2)
         at the start of the step
@@ -159,7 +159,7 @@ def step_compliant_ends(stepper, h, fleet, tyre, Y, Yd, Ydd, F0, u1, ud1, g=GRAV
 
     Parameters
     ----------
-    stepper : Stepper;  h : step (s), > 0, or 0 for the consistent accelerations only
+    stepper : Stepper;  h : step (s), >= 0 (0: an instant, see Stepper.step)
     fleet : Fleet of N vehicles;  tyre : Tyre
     Y, Yd, Ydd : (N, 2) arrays of (y1, y2) (m), their rates (m/s) and accelerations (m/s^2)
         at the start of the step
@@ -168,7 +168,7 @@ def step_compliant_ends(stepper, h, fleet, tyre, Y, Yd, Ydd, F0, u1, ud1, g=GRAV
     g : gravity (m/s^2)
 
     The wheel carries P(t) = F0 + (F1 - F0) (t - t0)/h (so F0 + theta (F1 - F0) at the
-    collocation time; F1 itself when h = 0), and F1 is the tyre force of the end state:
+    collocation time), and F1 is the tyre force of the end state:
     F1 = F(u1 - y1(t+h), ud1 - y1'(t+h)).  Returns the state at t + h and F1 (N,), >= 0.
     """
     M, C, K = free_matrices(fleet)
@@ -177,11 +177,8 @@ def step_compliant_ends(stepper, h, fleet, tyre, Y, Yd, Ydd, F0, u1, ud1, g=GRAV
     F0 = np.broadcast_to(np.asarray(F0, dtype=float), W.shape)
     u1, ud1 = np.asarray(u1, dtype=float), np.asarray(ud1, dtype=float)
 
-    def load(F1):
-        return F1 if h == 0 else stepper.at_collocation(F0, F1)
-
     # the end state for F1 = W (a still vehicle on a still deck stays exactly still) ...
-    Yb, Ydb, _ = step_free(stepper, h, fleet, Y, Yd, Ydd, load(W), g)
+    Yb, Ydb, _ = step_free(stepper, h, fleet, Y, Yd, Ydd, stepper.at_collocation(F0, W), g)
     # ... and its slope in F1: d a1/dF1 = S^-1 e1 (the theta of F_tau cancels Wilson's 1/theta)
     tau = stepper.theta * h
     S = M + stepper.gamma * tau * C + stepper.beta * tau * tau * K
@@ -189,7 +186,7 @@ def step_compliant_ends(stepper, h, fleet, tyre, Y, Yd, Ydd, F0, u1, ud1, g=GRAV
     G = _solve_excess_force(tyre, W, u1 - Yb[:, 0], stepper.beta * h * h * s,
                             ud1 - Ydb[:, 0], stepper.gamma * h * s)
     F1 = W + G
-    Y1, Yd1, Ydd1 = step_free(stepper, h, fleet, Y, Yd, Ydd, load(F1), g)
+    Y1, Yd1, Ydd1 = step_free(stepper, h, fleet, Y, Yd, Ydd, stepper.at_collocation(F0, F1), g)
     return Y1, Yd1, Ydd1, F1
 
 
