@@ -30,7 +30,8 @@ from .coupling import make_accelerator
 __all__ = ["CosimSystem", "CosimState", "CouplingError", "SCHEMES"]
 
 SCHEMES = ("implicit", "gauss-seidel", "jacobi")
-EPS_STEP = 1e-7          # an 'instant' (equilibrate) is a macro step of this fraction
+EPS_STEP = 1e-9          # an instant is a macro step of this fraction: its O(EPS_STEP) difference
+                         # from the monolithic solver's limit of a vanishing step stays below 1e-10
 BLOW_UP = 1e3            # contact forces beyond this many axle loads: the coupling diverged
 FMU_MODE = {AHEAD: 1, CONTACT: 1, GONE: 1, TYRE: 1, FLIGHT: 2, IMPACT: 3}
 

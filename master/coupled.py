@@ -176,10 +176,11 @@ class CoupledSystem:
         mode = state.mode
         C = np.flatnonzero(mode == CONTACT)          # rigid contact: y1 = u
         T = np.flatnonzero(mode == TYRE)             # compliant contact: wheel on its tyre
-        I = np.flatnonzero(mode == IMPACT)           # prescribed impact pulse
-        A = np.flatnonzero((mode == FLIGHT) | (mode == IMPACT))
+        A = np.flatnonzero((mode == FLIGHT) | (mode == IMPACT))   # off the deck: P = 0 or the pulse
         X = np.concatenate([C, T])                   # wheels whose force is an unknown
-        loaded = np.concatenate([X, I])
+        # a wheel's force goes linearly from its value at the start to the end's, also a
+        # wheel leaving the deck (from the p_c it had there to 0, as the FMUs see it)
+        loaded = np.concatenate([X, A])
         nC, nX = len(C), len(X)
 
         # Batch columns: F_1 = 0, then each unknown wheel force in turn set to its axle load;
@@ -187,7 +188,8 @@ class CoupledSystem:
         scale = self.weight[X]
         F1 = np.zeros((len(loaded), 1 + nX))
         F1[:nX, 1:] = np.diag(scale)
-        F1[nX:, :] = np.array([state.pulses[s](t1) for s in I])[:, None]
+        P1 = np.array([state.pulses[s](t1) if mode[s] == IMPACT else 0.0 for s in A])
+        F1[nX:, :] = P1[:, None]
         x_tau = self.positions(t0 + theta * h)[loaded]
         F_tau = st.at_collocation(state.F[loaded][:, None], F1)
         q, qd, qdd = self.bridge.step(h, state.q[:, None], state.qd[:, None], state.qdd[:, None], x_tau, F_tau)
@@ -230,7 +232,6 @@ class CoupledSystem:
 
         if len(A):  # wheels off the deck: flight (P = 0) or the impact pulse
             P0 = state.F[A]
-            P1 = np.array([state.pulses[s](t1) if mode[s] == IMPACT else 0.0 for s in A])
             Y = np.stack([state.y1[A], state.y2[A]], -1)
             Yd = np.stack([state.y1d[A], state.y2d[A]], -1)
             Ydd = np.stack([state.y1dd[A], state.y2dd[A]], -1)

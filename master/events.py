@@ -9,18 +9,26 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["locate", "EVENT_START"]
+__all__ = ["locate", "EVENT_START", "SAMPLES"]
 
 EVENT_START = 1e-9  # the bracket starts this fraction of the step after its beginning
+SAMPLES = 4         # equal parts of the step searched in turn for the first sign change
 
 
 def locate(value_at, h: float, *, xtol: float) -> float:
-    """Step length in (0, h] at which ``value_at`` crosses from > 0 to <= 0.
+    """Step length in (0, h] at which ``value_at`` first crosses from > 0 to <= 0.
 
     ``value_at(h)`` must be <= 0.  If the value is already <= 0 just after the start
-    (a graze shorter than the bracket's start) that start is returned.
+    (a graze shorter than the bracket's start) that start is returned.  Brent's method
+    finds *a* root of its bracket, so the step is first searched part by part for the
+    first sign change: a contact force that dips below zero and back within the step is
+    not passed over for a later crossing (unless it dips within one part).
     """
     lo = EVENT_START * h
     if value_at(lo) <= 0.0:
         return lo
-    return brentq(value_at, lo, h, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=200)
+    for hi in lo + (h - lo) * np.arange(1, SAMPLES + 1) / SAMPLES:
+        if hi == h or value_at(hi) <= 0.0:
+            break
+        lo = hi
+    return brentq(value_at, lo, hi, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=200)

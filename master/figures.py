@@ -156,7 +156,7 @@ def draw_all(out, data, *, record=None) -> list:
 def on_regular_grid(h):
     """The first sample at each regular time step (as the paper's Fig. 11: the impact
     pulses, the event instants and the impact phase's sub-steps fall between them and are
-    left out; through the FMUs an instant is a step of 1e-7 h, within the tolerance)."""
+    left out; through the FMUs an instant is a step of 1e-9 h, within the tolerance)."""
     t, step = h["t"], h["crossing_time"] / h.get("steps", 200)
     k = np.round(t / step)
     near = np.abs(t - k * step) <= 1e-6 * step

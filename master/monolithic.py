@@ -95,7 +95,6 @@ class _Runner:
         # curves away faster than gravity allows) leaves it at once
         for s in np.flatnonzero((self.state.mode == CONTACT) & (self.state.F < 0.0)):
             if self.scenario.treatment(s) != "ignore":
-                self.recorder.drop_last(self.state.t)   # that instant's tension never acts
                 self.separate(s)
         sysm, state = self.system, self.state
         h = t_next - state.t
@@ -140,6 +139,8 @@ class _Runner:
     def separate(self, s):
         """Switch vehicle s to free flight at p_c = 0 (eqs. 51-53)."""
         sysm, before = self.system, self.state
+        if before.F[s] < 0.0:   # put on in tension, or tensile just after the step began:
+            self.recorder.drop_last(before.t)   # that instant's tension never acts
         after = sysm.equilibrate(before.with_vehicle(s, mode=FLIGHT))
         x = float(sysm.positions(before.t)[s])
         self.recorder.separation_started(

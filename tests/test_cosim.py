@@ -10,14 +10,42 @@ from vbi_bridge.beam import Beam
 from vbi_bridge.errors import ParameterError
 from vbi_bridge.roughness import Harmonic
 from vbi_vehicle.kinematics import SpeedLaw
+from vbi_vehicle.tyre import Tyre
 from vbi_vehicle.vehicle import Vehicle
 
 
-def close_separations(a, b, length, tol=0.005):
-    assert len(a) == len(b)
+def same_events(mono, co, tol):
+    """The two solvers' separations: the same vehicles in the same order, each start and
+    end within ``tol`` (m) of the other's."""
+    key = lambda s: (s["t_start"], s["vehicle"])   # noqa: E731
+    a, b = sorted(mono.separations, key=key), sorted(co.separations, key=key)
+    assert [s["vehicle"] for s in a] == [s["vehicle"] for s in b]
     for sa, sb in zip(a, b):
-        assert abs(sa["x_start"] - sb["x_start"]) <= tol * length
-        assert abs(sa["x_end"] - sb["x_end"]) <= tol * length
+        assert abs(sa["x_start"] - sb["x_start"]) <= tol and abs(sa["x_end"] - sb["x_end"]) <= tol, (sa, sb)
+
+
+# The co-simulation solves the monolithic solver's discrete equations (the same kernels,
+# the same event location, an instant taken as a step of 1e-9 h against the limit of a
+# vanishing step), so the two agree to what the coupling tolerance (1e-10) and that instant
+# leave: measured across the rough sweep below <= 1.7e-11 on D_d and D_m and <= 2e-10 m on
+# every separation's ends.  The impact matching is an SLSQP search over a flat objective
+# (many pulses meet eqs. 67-73): from such differences it may end at another admissible
+# pulse, up to 5e-3 apart in p_im and dt and 1.4e-4 in the impulse (alpha = 0.72, whose
+# D_m then differs by 2.3e-8, its events by 1.5e-8 m).  The pulse's end value p_c0 is left
+# out: eq. 73 only keeps it within 5 % of the force that follows, and with a short pulse
+# nothing else depends on it (measured 9 % apart with every other figure within 1e-8).
+RTOL, EVENT_TOL = 1e-10, 2e-9
+RTOL_IMPACT, EVENT_TOL_IMPACT = 1e-7, 1e-7
+PULSE_RTOL = dict(impulse=1e-3, p_im=1e-2, dt=1e-2, p_c_after=1e-3)
+
+
+def same_pulses(mono, co):
+    assert len(co.impacts) == len(mono.impacts)
+    for a, b in zip(mono.impacts, co.impacts):
+        assert a["success"] and b["success"]
+        assert b["t"] == pytest.approx(a["t"], abs=EVENT_TOL_IMPACT / 10)
+        for key, rtol in PULSE_RTOL.items():
+            assert b[key] == pytest.approx(a[key], rel=rtol), key
 
 
 @pytest.mark.parametrize("rough, alpha, recontact", [(False, 0.5, "no-impact"), (True, 0.5, "no-impact"),
@@ -25,14 +53,39 @@ def close_separations(a, b, length, tol=0.005):
 def test_cosim_agrees_with_monolithic_at_paper_steps(rough, alpha, recontact):
     sc = paper_scenario(alpha, rough=rough, recontact=recontact)
     mono, co = solve(sc), solve_cosim(sc)
-    assert co.Dd == pytest.approx(mono.Dd, rel=1e-3)
-    assert co.Dm == pytest.approx(mono.Dm, rel=1e-3)
-    close_separations(mono.separations, co.separations, 25.0)
-    assert len(co.impacts) == len(mono.impacts)
+    rtol, event_tol = (RTOL_IMPACT, EVENT_TOL_IMPACT) if recontact == "impact" else (RTOL, EVENT_TOL)
+    assert co.Dd == pytest.approx(mono.Dd, rel=rtol)
+    assert co.Dm == pytest.approx(mono.Dm, rel=rtol)
+    same_events(mono, co, event_tol)
+    assert (len(mono.separations) > 0) is (alpha > 0.6)
+    landed = [sep for sep in mono.separations if sep["x_end"] < sc.beam.length]   # the others leave in the air
+    assert len(mono.impacts) == (len(landed) if recontact == "impact" else 0)
+    same_pulses(mono, co)
     c = co.extra["coupling"]
     assert c["iterations_max"] <= 5 and c["residual_max"] <= 1e-10
-    if alpha < 0.6:   # no event: the same discrete equations, solved to the coupling tolerance
-        assert co.Dd == pytest.approx(mono.Dd, rel=1e-9)
+
+
+@pytest.mark.parametrize("alpha", [0.52, 0.58, 0.6, 0.61, 0.62, 0.63, 0.65, 0.66, 0.68, 0.7, 0.72, 0.74, 0.75])
+def test_cosim_equals_monolithic_across_the_rough_sweep(alpha):
+    """The paper's rough case at its 200 steps, no-impact re-contact, one to six separations
+    per crossing (0.62 starts one at a graze, where p_c turns tensile just after a step
+    begins; 0.65 was once a separation apart): same events, D_d and D_m to 1e-10."""
+    sc = paper_scenario(alpha, rough=True, recontact="no-impact")
+    mono, co = solve(sc), solve_cosim(sc)
+    assert co.Dd == pytest.approx(mono.Dd, rel=RTOL) and co.Dm == pytest.approx(mono.Dm, rel=RTOL)
+    assert (len(mono.separations) > 0) is (alpha >= 0.6)
+    same_events(mono, co, EVENT_TOL)
+
+
+@pytest.mark.parametrize("alpha", [0.62, 0.68, 0.72, 0.75])
+def test_impact_matching_equals_monolithic_across_the_rough_sweep(alpha):
+    """With the paper's impact treatment: the same impacts (1 to 5), pulses and D factors."""
+    sc = paper_scenario(alpha, rough=True, recontact="impact")
+    mono, co = solve(sc), solve_cosim(sc)
+    assert co.Dd == pytest.approx(mono.Dd, rel=RTOL_IMPACT) and co.Dm == pytest.approx(mono.Dm, rel=RTOL_IMPACT)
+    same_events(mono, co, EVENT_TOL_IMPACT)
+    assert len(mono.impacts) > 0
+    same_pulses(mono, co)
 
 
 @pytest.mark.parametrize("modes", [8, 50])
@@ -44,12 +97,15 @@ def test_implicit_iterations_at_most_five(modes, acceleration):
     assert c["scheme"] == f"implicit/{acceleration}"
     assert c["iterations_max"] <= 5, c
     assert c["residual_max"] <= 1e-10
-    assert co.Dd == pytest.approx(solve(sc).Dd, rel=1e-3)
+    mono = solve(sc)
+    assert co.Dd == pytest.approx(mono.Dd, rel=RTOL)
+    same_events(mono, co, EVENT_TOL)
 
 
-def test_macro_step_convergence_no_worse_than_monolithic(fine_reference):
-    """Halving the macro step four times: cosim converges to the fine monolithic reference,
-    and at every step its error is within 10 % of the monolithic solver's own."""
+def test_macro_step_convergence_equals_monolithic(fine_reference):
+    """Halving the macro step four times: the co-simulation converges to the fine monolithic
+    reference, and at every step its error is the monolithic solver's own (the same discrete
+    equations)."""
     sc, ref = fine_reference
     counts = np.array([200, 400, 800, 1600, 3200])
     err_c, err_m = [], []
@@ -62,12 +118,12 @@ def test_macro_step_convergence_no_worse_than_monolithic(fine_reference):
     err_c, err_m = np.array(err_c), np.array(err_m)
     order = np.polyfit(np.log(1.0 / counts), np.log(err_c), 1)[0]
     assert order > 1.3, (order, err_c)            # fitted order ~1.6 (pre-asymptotic at 200 steps)
-    assert np.all(err_c <= 1.1 * err_m), (err_c, err_m)
+    np.testing.assert_allclose(err_c, err_m, rtol=1e-6)
 
 
 def _midspan(result, grid=None):
     """Mid-span deflection once per time (a switch records its instant twice; through the
-    FMUs an instant is a step of 1e-7 h), on ``grid`` if given."""
+    FMUs an instant is a step of 1e-9 h), on ``grid`` if given."""
     t, first = np.unique(result.t, return_index=True)
     w = result.w[0][first]
     return (t, w) if grid is None else np.interp(grid, t, w)
@@ -80,23 +136,27 @@ def fine_reference():
 
 
 def test_event_location_through_the_fmus():
+    """Separations and re-contacts located inside macro steps, through rolled-back FMU
+    steps, at the monolithic solver's instants to its location tolerance (1e-9 h)."""
     sc = paper_scenario(0.64, rough=True, recontact="no-impact")
-    co = solve_cosim(sc)
+    mono, co = solve(sc), solve_cosim(sc)
     weight = (sc.vehicles[0].M1 + sc.vehicles[0].M2) * sc.g
     h = co.crossing_time / sc.steps
-    assert len(co.separations) >= 3
-    for sep in co.separations:
-        assert abs(sep["pc_at_start"]) < 1e-6 * weight            # p_c(t1) ~ 0
-    for imp in co.impacts:     # re-contact records: the gap closed at t2
-        k = np.flatnonzero(np.isclose(co.t, imp["t"], rtol=0, atol=1e-12))[0]
-        assert abs(co.y1[0, k] - co.y1[0, k]) == 0
+    assert len(co.separations) == len(mono.separations) == 4
+    for a, b in zip(mono.separations, co.separations):
+        assert abs(b["pc_at_start"]) < 1e-6 * weight            # p_c = 0 where the flight begins
+        for key in ("t_start", "t_end"):
+            assert abs(a[key] - b[key]) < 2e-9 * h, (key, a[key], b[key])
     offgrid = [abs(s["t_start"] / h - round(s["t_start"] / h)) for s in co.separations]
-    assert max(offgrid) > 1e-3     # located inside macro steps, not at their ends
+    assert min(offgrid) > 1e-3     # located inside macro steps, not at their ends
+    # the recorded contact force: 0 in flight, tensile nowhere
+    flying = co.mode[0] == 2
+    assert flying.any() and np.all(co.pc[0, flying] == 0.0) and co.min_contact_force_ratio > -1e-6
 
 
 def test_two_separations_in_one_macro_step():
     """The paper's rough case with its vehicle split in two halves 2 cm apart: both leave the
-    deck within the same macro step, each located on its own."""
+    deck within the same macro step, each located on its own, as in the monolithic solver."""
     paper = paper_scenario(0.66, rough=True, recontact="no-impact")
     v = paper.vehicles[0]
     halves = tuple(Vehicle(M1=v.M1 / 2, M2=v.M2 / 2, k=v.k / 2, c=v.c / 2, offset=o) for o in (0.0, 0.02))
@@ -107,35 +167,76 @@ def test_two_separations_in_one_macro_step():
     same_step = [(a, b) for (a, va), (b, vb) in zip(starts, starts[1:])
                  if va != vb and int(a // h) == int(b // h) and a != b]
     assert same_step, starts
-    assert len(co.separations) == len(mono.separations)
-    for sm, sc_ in zip(sorted(mono.separations, key=lambda s: (s["t_start"], s["vehicle"])),
-                       sorted(co.separations, key=lambda s: (s["t_start"], s["vehicle"]))):
-        assert sm["vehicle"] == sc_["vehicle"]
-        assert abs(sm["x_start"] - sc_["x_start"]) < 0.005 * 25.0
-    assert co.Dd == pytest.approx(mono.Dd, rel=1e-3)
+    same_events(mono, co, EVENT_TOL)
+    assert co.Dd == pytest.approx(mono.Dd, rel=RTOL)
 
 
-def test_impact_matching_through_fmus_meets_constraints_and_tends_to_plastic():
+def test_impact_matching_through_fmus_tends_to_plastic_as_the_monolithic_solver():
+    """The pulse matched through the FMUs is the monolithic solver's, and as the allowed
+    duration shrinks its impulse tends to the plastic impulse (the small-dt limit)."""
     base = paper_scenario(0.64, rough=True, recontact="impact")
     gaps = []
     for dt_max in (0.3, 0.003):
-        co = solve_cosim(base.with_(impact=ImpactSettings(dt_max=dt_max, dt_min=dt_max / 100)))
+        sc = base.with_(impact=ImpactSettings(dt_max=dt_max, dt_min=dt_max / 100))
+        co, mono = solve_cosim(sc), solve(sc)
+        same_pulses(mono, co)
         first = co.impacts[0]
-        assert first["success"] and min(first["constraints"].values()) >= -1e-6
+        assert first["plastic_impulse"] == pytest.approx(mono.impacts[0]["plastic_impulse"], rel=1e-9)
+        assert first["dt"] <= dt_max * co.crossing_time / sc.steps * (1 + 1e-9)
         gaps.append(abs(first["impulse"] - first["plastic_impulse"]) / first["plastic_impulse"])
-    assert gaps[1] < gaps[0] and gaps[1] < 2e-3
+    assert gaps[1] < gaps[0] / 10 and gaps[1] < 2e-3
 
 
 def test_three_span_three_vehicles_agree():
+    """Three heavy vehicles, entering one after another mid-step, on a 3-span bridge with
+    unequal spans and EI, accelerating on a rough deck: 19 separations (every vehicle), the
+    same in both solvers, and D_d, D_m at every mid-span to 1e-9 (achieved 1.3e-10)."""
     beam = Beam((20.0, 30.0, 20.0), (4e10, 6e10, 4e10), (9e3, 1.1e4, 9e3))
-    vehicles = tuple(Vehicle.from_ratios(4.0e4, 0.25, 15.0, 0.1, offset=o) for o in (0.0, 9.0, 21.0))
-    sc = Scenario(beam, vehicles, SpeedLaw(30.0, a=0.5), roughness=Harmonic(-0.002, 5.0), n_modes=12,
+    vehicles = tuple(Vehicle.from_ratios(1.5e5, 0.25, 12.0, 0.125, offset=o) for o in (0.0, 9.0, 21.0))
+    sc = Scenario(beam, vehicles, SpeedLaw(80.0, a=0.5), roughness=Harmonic(-0.003, 3.0), n_modes=12,
                   steps=400, recontact="no-impact")
     mono, co = solve(sc), solve_cosim(sc)
-    np.testing.assert_allclose(co.Dd_points, mono.Dd_points, rtol=1e-3)
-    np.testing.assert_allclose(co.Dm_points, mono.Dm_points, rtol=1e-3)
-    close_separations(sorted(mono.separations, key=lambda s: (s["vehicle"], s["t_start"])),
-                      sorted(co.separations, key=lambda s: (s["vehicle"], s["t_start"])), beam.length)
+    assert {s["vehicle"] for s in mono.separations} == {0, 1, 2} and len(mono.separations) == 19
+    np.testing.assert_allclose(co.Dd_points, mono.Dd_points, rtol=10 * RTOL)
+    np.testing.assert_allclose(co.Dm_points, mono.Dm_points, rtol=10 * RTOL)
+    same_events(mono, co, EVENT_TOL)
+
+
+def test_three_vehicles_on_a_smooth_deck_agree():
+    """No separation, constant speed, three vehicles on three spans: what several vehicles add
+    (entries mid-step, vehicles not stepped while off the bridge) changes nothing."""
+    beam = Beam((20.0, 30.0, 20.0), (4e10, 6e10, 4e10), (9e3, 1.1e4, 9e3))
+    vehicles = tuple(Vehicle.from_ratios(4.0e4, 0.25, 15.0, 0.1, offset=o) for o in (0.0, 9.0, 21.0))
+    sc = Scenario(beam, vehicles, SpeedLaw(30.0), n_modes=12, steps=400, recontact="no-impact")
+    mono, co = solve(sc), solve_cosim(sc)
+    assert mono.separations == [] and co.separations == []
+    np.testing.assert_allclose(co.Dd_points, mono.Dd_points, rtol=RTOL)
+    np.testing.assert_allclose(co.Dm_points, mono.Dm_points, rtol=RTOL)
+    t, first = np.unique(co.t, return_index=True)
+    w_co = np.array([np.interp(t, t, row[first]) for row in co.w])
+    tm, fm = np.unique(mono.t, return_index=True)
+    w_mono = np.array([np.interp(t, tm, row[fm]) for row in mono.w])
+    assert np.max(np.abs(w_co - w_mono)) < 1e-9 * np.max(np.abs(w_mono))
+
+
+@pytest.mark.parametrize("scheme, order, constant", [("jacobi", 1.0, 1.04), ("gauss-seidel", 2.0, 11.0)])
+def test_explicit_schemes_converge_to_the_monolithic_solver_at_their_own_rates(scheme, order, constant):
+    """Compliant contact (a linear tyre, 1e9 N/m) under a plain explicit exchange: the error
+    in D_d against the monolithic solver of the same discrete equations falls like C h^p.
+    Measured on 200/400/800 steps: Jacobi (the vehicles see the deck of the step's start)
+    first order, |dD_d/D_d| = 1.04 / steps at 800 steps; Gauss-Seidel (they see this step's
+    deck) second order, 11 / steps^2 — so a Jacobi that behaved as Gauss-Seidel fails here."""
+    errors, counts = [], np.array([200, 400, 800])
+    for n in counts:
+        sc = paper_scenario(0.5, rough=True, recontact="no-impact", contact="compliant",
+                            tyre=Tyre("linear", 1e9, 0.0), steps=int(n))
+        mono = solve(sc)
+        errors.append(abs(solve_cosim(sc, scheme=scheme).Dd - mono.Dd) / mono.Dd)
+    fitted = -np.polyfit(np.log(counts), np.log(errors), 1)[0]
+    assert fitted == pytest.approx(order, abs=0.2), (fitted, errors)
+    assert errors[-1] * counts[-1] ** order == pytest.approx(constant, rel=0.1), errors
+    implicit = solve_cosim(sc, scheme="implicit")
+    assert abs(implicit.Dd - mono.Dd) < 1e-10 * mono.Dd
 
 
 def test_explicit_coupling_on_rigid_contact_is_refused_and_unstable():
