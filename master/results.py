@@ -22,6 +22,12 @@ class Result:
     t : (K,) s.  w, M : (n_mon, K) deflection (m, upward) and sagging moment (N m) at
     ``monitors`` (m).  pc, y1, y2, x : (N, K) contact force (N), wheel and body motion (m),
     position (m) per vehicle; mode : (N, K) int (see coupled.MODE_NAMES).
+    q, qd : (n, K) modal co-ordinates (m) and their rates (m/s) of the accepted states,
+    w(x, t) = sum_j Phi_j(x) q_j(t) with the shapes of vbi_bridge.modes (dimensionless,
+    each of modal mass half the bridge mass: sin(j pi x / l) on one simple span).
+    y1d, y2d : (N, K) wheel and body velocities (m/s); y1dd, y2dd : (N, K) their
+    accelerations (m/s^2), all upward, as the accepted states carry them (so an outside
+    check can rebuild the deck surface, eqs. 2-4, and the contact force, eq. 1).
     Dd, Dm : max over the monitors of Dd_points, Dm_points (-): the largest downward
     deflection / sagging moment during the crossing over its static maximum for the same
     loads.  min_contact_force_ratio : min over the crossing of p_c / ((M1+M2) g).
@@ -52,6 +58,12 @@ class Result:
     wall_s: float = 0.0
     scenario: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)
+    q: np.ndarray = None
+    qd: np.ndarray = None
+    y1d: np.ndarray = None
+    y2d: np.ndarray = None
+    y1dd: np.ndarray = None
+    y2dd: np.ndarray = None
 
     def summary(self) -> dict:
         """The JSON object of ``vbi-cosim run --json``."""
@@ -149,7 +161,9 @@ class Recorder:
     def add(self, state):
         w, M = self.system.monitor(state)
         self.rows.append((state.t, w, M, state.F.copy(), state.y1.copy(), state.y2.copy(),
-                          self.system.positions(state.t), state.mode.copy()))
+                          self.system.positions(state.t), state.mode.copy(),
+                          np.array(state.q, dtype=float), np.array(state.qd, dtype=float),
+                          state.y1d.copy(), state.y2d.copy(), state.y1dd.copy(), state.y2dd.copy()))
 
     def drop_last(self, t):
         """Forget the last row if it is at time t."""
@@ -178,8 +192,9 @@ class Recorder:
 
     def result(self, scenario, n_steps, wall_s) -> Result:
         sysm = self.system
-        t, w, M, F, y1, y2, x, mode = (np.array(col) for col in zip(*self.rows))
-        w, M, F, y1, y2, x, mode = (arr.T for arr in (w, M, F, y1, y2, x, mode))
+        t, w, M, F, y1, y2, x, mode, q, qd, y1d, y2d, y1dd, y2dd = (np.array(col) for col in zip(*self.rows))
+        w, M, F, y1, y2, x, mode, q, qd, y1d, y2d, y1dd, y2dd = (
+            arr.T for arr in (w, M, F, y1, y2, x, mode, q, qd, y1d, y2d, y1dd, y2dd))
         self._tyre_separations(t, F, x, mode)
         for s in list(self._open):   # still in the air when leaving: ends at the exit
             self.separation_ended(s, float(sysm.t_leave[s]), sysm.beam.length)
@@ -195,7 +210,7 @@ class Recorder:
                       min_contact_force_ratio=float(ratio.min()),
                       separations=sorted(self.separations, key=lambda r: (r["t_start"], r["vehicle"])),
                       impacts=self.impacts, n_steps=n_steps, wall_s=wall_s,
-                      scenario=describe(scenario))
+                      scenario=describe(scenario), q=q, qd=qd, y1d=y1d, y2d=y2d, y1dd=y1dd, y2dd=y2dd)
 
 
 def describe(scenario) -> dict:

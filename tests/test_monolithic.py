@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from master.coupled import CONTACT, FLIGHT, CoupledSystem
-from master.impact import ImpactSettings
 from master.monolithic import solve
 from master.scenario import Scenario, paper_scenario
 from vbi_bridge.beam import Beam
@@ -111,16 +110,9 @@ def test_ignore_allows_tension_and_others_do_not():
     assert ignore.separations == [] and ignore.impacts == []
 
 
-def test_recontact_gap_closes_at_located_time():
-    sc = paper_scenario(0.64, rough=True, recontact="no-impact")
-    system = CoupledSystem(sc.bridge(), sc.fleet(), sc.speed, sc.g)
-    r = solve(sc)
-    for sep in r.separations[:-1]:
-        k = np.searchsorted(r.t, sep["t_end"])
-        assert r.t[k] == pytest.approx(sep["t_end"], abs=1e-12)
-        assert r.mode[0, k - 1] == FLIGHT or r.t[k - 1] == sep["t_start"]
-        assert abs(r.y1[0, k] - (r.y1[0, k])) == 0  # y1 recorded
-    assert system.t_leave[0] == pytest.approx(r.crossing_time)
+# test_recontact_gap_closes_at_located_time and test_impact_matching_meets_constraints_and_tends_to_plastic
+# are in tests/test_impact_checks.py: they rebuild the deck surface and eqs. 67-73 from the
+# recorded histories there, independently of the solver's own constraint values.
 
 
 def test_plastic_impact_conserves_momentum_and_loses_half_mu_dv2():
@@ -150,21 +142,6 @@ def test_plastic_impact_conserves_momentum_and_loses_half_mu_dv2():
     assert abs(c) > 1e-3 * abs(a)      # the convective part matters here
     assert ke(state.y1d[0], state.qd) - ke(y1d_after, qd_after) == pytest.approx(0.5 * mu * (a**2 - c**2), rel=1e-9)
     assert J[0] == pytest.approx(mu * dv, rel=1e-12)
-
-
-def test_impact_matching_meets_constraints_and_tends_to_plastic():
-    base = paper_scenario(0.64, rough=True, recontact="impact")
-    gaps = []
-    for dt_max in (0.3, 0.03, 0.003):
-        settings = ImpactSettings(dt_max=dt_max, dt_min=dt_max / 100)
-        r = solve(base.with_(impact=settings))
-        first = r.impacts[0]
-        assert first["success"], first["message"]
-        assert min(first["constraints"].values()) >= -1e-6     # eqs. 67-73 hold at the solution
-        assert first["dt"] <= dt_max * r.crossing_time / base.steps * (1 + 1e-9)
-        gaps.append(abs(first["impulse"] - first["plastic_impulse"]) / first["plastic_impulse"])
-    assert gaps[0] > gaps[1] > gaps[2]
-    assert gaps[2] < 2e-3
 
 
 def test_impact_velocity_change_is_the_impulse_response():
@@ -212,16 +189,91 @@ def test_three_span_moving_forces_match_direct_modal_integration():
     assert np.max(np.abs(r.w[:, first] - w_ref)) < 3e-3 * np.max(np.abs(w_ref))  # 2nd-order error of 8000 steps
 
 
+def moving_oscillators_reference(beam, vehicles, v0, acc, n_modes, t_eval, g):
+    """Vehicles in rigid contact on a smooth deck (moving sprung masses on the modal bridge)
+    integrated by scipy, one piece between consecutive entry and exit times:
+
+        (m + sum_s M1 Phi_s Phi_s^T) q'' = -K q - sum_s Phi_s [(M1+M2) g + M1 b_s + M2 y2''_s],
+        M2 y2''_s = -k (y2_s - u_s) - c (y2'_s - u'_s),
+        u_s = Phi_s q, u'_s = Phi_s q' + v Phi'_s q, b_s = 2 v Phi'_s q' + (v^2 Phi''_s + a Phi'_s) q,
+
+    a vehicle entering in static equilibrium (y2 = u = 0 at the support, y2' = 0).
+    Entry and exit times from the closed form of x(t) = v0 t + a t^2 / 2 - offset.
+    Returns (modes, q (n, K), entry times, exit times)."""
+    from scipy.integrate import solve_ivp
+    from vbi_bridge.modes import modal_basis
+
+    modes = modal_basis(beam, n_modes)
+    m, K, n, L = modes.mass, modes.stiffness, n_modes, beam.length
+    off = np.array([v.offset for v in vehicles])
+    M1, M2, k, c = (np.array([getattr(v, name) for v in vehicles]) for name in ("M1", "M2", "k", "c"))
+    t_in = (-v0 + np.sqrt(v0**2 + 2 * acc * off)) / acc
+    t_out = (-v0 + np.sqrt(v0**2 + 2 * acc * (off + L))) / acc
+    N = len(vehicles)
+
+    def rhs(t, z, on):
+        q, qd, y2, y2d = z[:n], z[n:2 * n], z[2 * n:2 * n + N], z[2 * n + N:]
+        x, v = v0 * t + 0.5 * acc * t * t - off, v0 + acc * t
+        ph, ph1, ph2 = modes.shapes(np.clip(x, 0.0, L), (0, 1, 2))
+        A, f, y2dd = np.diag(m), -K * q, np.zeros(N)
+        for s in on:
+            p, p1, p2 = ph[:, s], ph1[:, s], ph2[:, s]
+            u, ud = p @ q, p @ qd + v * (p1 @ q)
+            y2dd[s] = (-k[s] * (y2[s] - u) - c[s] * (y2d[s] - ud)) / M2[s]
+            A = A + M1[s] * np.outer(p, p)
+            f = f - p * ((M1[s] + M2[s]) * g + M1[s] * (2 * v * (p1 @ qd) + (v * v * p2 + acc * p1) @ q)
+                         + M2[s] * y2dd[s])
+        return np.concatenate([qd, np.linalg.solve(A, f), y2d, y2dd])
+
+    edges = np.unique(np.concatenate([[t_eval[0]], t_in, t_out]))
+    z, q = np.zeros(2 * n + 2 * N), np.zeros((n, len(t_eval)))
+    for a, b in zip(edges[:-1], edges[1:]):
+        on = [s for s in range(N) if t_in[s] <= a + 1e-12 and t_out[s] >= b - 1e-12]
+        sel = (t_eval >= a) & (t_eval <= b)
+        sol = solve_ivp(rhs, (a, b), z, args=(on,), t_eval=np.concatenate([t_eval[sel], [b]]),
+                        rtol=1e-10, atol=1e-13, method="DOP853")
+        q[:, sel] = sol.y[:n, :-1]
+        z = sol.y[:, -1]
+    return modes, q, t_in, t_out
+
+
 def test_convoy_enters_and_leaves_in_order():
+    """Two accelerating vehicles on a two-span bridge: each comes on and goes off at the
+    closed-form times of its offset, the rows run in time order, and the deflections equal
+    scipy's integration of the moving sprung masses (2 modes, so that 3200 Newmark steps
+    resolve both: error 2.7e-3, second order)."""
     beam = Beam.uniform((20.0, 20.0), 5e10, 1e4)
-    vehicles = tuple(Vehicle(M1=5e3, M2=2e4, k=2e4 * 40.0, c=2e3, offset=o) for o in (0.0, 12.0))
-    r = solve(Scenario(beam, vehicles, SpeedLaw(20.0, a=1.0), recontact="no-impact"))
-    for s, offset in enumerate((0.0, 12.0)):
+    offsets = (0.0, 12.0)
+    vehicles = tuple(Vehicle(M1=5e3, M2=2e4, k=2e4 * 40.0, c=2e3, offset=o) for o in offsets)
+    v0, acc = 20.0, 1.0
+    sc = Scenario(beam, vehicles, SpeedLaw(v0, a=acc), recontact="no-impact", n_modes=2, steps=3200,
+                  integrator="newmark")
+    r = solve(sc)
+    assert np.all(np.diff(r.t) >= 0.0)                       # rows in time order
+    assert r.separations == [] and r.min_contact_force_ratio > 0
+    t, first = np.unique(r.t, return_index=True)
+    modes, q_ref, t_in, t_out = moving_oscillators_reference(beam, vehicles, v0, acc, 2, t, sc.g)
+    assert t_in[0] == 0.0 and t_in[1] == pytest.approx(-20.0 + math.sqrt(424.0), rel=1e-15)
+    assert t_out[0] == pytest.approx(-20.0 + math.sqrt(480.0)) and t_out[1] == pytest.approx(-20.0 + math.sqrt(504.0))
+    assert t_in[1] < t_out[0]                                 # both on the bridge for a while
+    for s in range(2):
         on = np.flatnonzero(r.mode[s] == CONTACT)
-        assert r.x[s, on].min() == pytest.approx(0.0, abs=1e-9)
-        assert r.x[s, on].max() == pytest.approx(40.0, abs=1e-9)
-    assert r.t[-1] == pytest.approx(r.crossing_time)
-    assert np.all(np.isfinite(r.w)) and r.Dd > 1.0
+        enter, leave = on[0], np.flatnonzero(r.mode[s] == 4)[0]
+        assert r.t[enter] == pytest.approx(t_in[s], abs=1e-12)
+        assert r.t[leave] == pytest.approx(t_out[s], abs=1e-12) and r.t[on[-1]] == r.t[leave]
+        assert np.all(r.mode[s, :enter] == 0) and np.all(r.mode[s, leave:] == 4)
+        assert np.all(r.mode[s, enter:leave] == CONTACT)
+        np.testing.assert_allclose(r.x[s], v0 * r.t + 0.5 * acc * r.t**2 - offsets[s], rtol=0, atol=1e-12)
+        assert r.x[s, enter] == pytest.approx(0.0, abs=1e-9) and r.x[s, on[-1]] == pytest.approx(40.0, abs=1e-9)
+    # the second vehicle's entry and the first's exit are recorded instants on both sides
+    for s, tt in ((1, t_in[1]), (0, t_out[0])):
+        assert np.sum(np.abs(r.t - tt) < 1e-12) == 2
+    assert r.t[-1] == pytest.approx(r.crossing_time) and r.crossing_time == pytest.approx(t_out[1])
+    w_ref = modes.shapes(np.asarray(sc.monitors), (0,))[0].T @ q_ref
+    err = np.max(np.abs(r.w[:, first] - w_ref)) / np.max(np.abs(w_ref))
+    assert err < 5e-3, err
+    # the D factors' numerator is the largest downward deflection of the reference
+    np.testing.assert_allclose(r.Dd_points * r.static_w, (-w_ref).max(axis=1), rtol=5e-3)
 
 
 def test_free_vibration_after_exit_conserves_energy_with_newmark():
@@ -262,15 +314,30 @@ def test_per_vehicle_treatment_and_writers(tmp_path):
     beam = Beam.uniform((25.0,), 5e10, 1e4)
     from vbi_bridge.roughness import Harmonic
     vehicles = tuple(Vehicle.from_ratios(6e4, 0.25, 12.0, 0.125, offset=o) for o in (0.0, 10.0))
-    sc = Scenario(beam, vehicles, SpeedLaw(40.0), roughness=Harmonic(-0.004, 2.5),
+    sc = Scenario(beam, vehicles, SpeedLaw(60.0), roughness=Harmonic(-0.006, 2.5),
                   recontact=("ignore", "no-impact"), steps=400)
     r = solve(sc)
-    assert {sep["vehicle"] for sep in r.separations} <= {1}
+    weight = 6e4 * sc.g
+    # the 'no-impact' vehicle separates, also after its entry, and never pulls on the deck
+    seps = [sep for sep in r.separations if sep["vehicle"] == 1]
+    entry = 10.0 / 60.0
+    later = [sep for sep in seps if sep["t_start"] > entry + 0.05]
+    assert len(later) >= 3 and sum(sep["t_end"] < r.crossing_time for sep in later) >= 2  # and re-contacts
+    assert all(abs(sep["pc_at_start"]) < 1e-6 * weight for sep in later)   # located where p_c = 0
+    assert np.any(r.mode[1] == FLIGHT)
+    in_contact = r.mode[1] == CONTACT
+    assert r.pc[1, in_contact].min() > -1e-6 * weight
+    # the 'ignore' vehicle carries tension and never leaves the deck
+    assert all(sep["vehicle"] == 1 for sep in r.separations)
+    assert r.pc[0, r.mode[0] == CONTACT].min() < -0.3 * weight
+    assert np.all(np.isin(r.mode[0], (0, CONTACT, 4)))
+    assert r.min_contact_force_ratio < -0.3
     r.write_csv(tmp_path / "h.csv")
     r.write_json(tmp_path / "s.json", full=True)
     table = np.genfromtxt(tmp_path / "h.csv", delimiter=",", names=True)
     np.testing.assert_array_equal(table["t"], r.t)
     np.testing.assert_array_equal(table["pc_1"], r.pc[1])
+    np.testing.assert_array_equal(table["mode_1"], r.mode[1])
     import json
     data = json.loads((tmp_path / "s.json").read_text())
     assert data["Dd"] == r.Dd and data["n_steps"] == r.n_steps
