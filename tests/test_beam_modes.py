@@ -299,3 +299,93 @@ def test_valid_unusual_beams_and_uniform():
     with pytest.raises(ParameterError) as err:
         natural_frequencies(beam, 0)
     assert err.value.field == "n"
+
+
+# --- free ends and overhangs against a consistent-mass FE beam written here ---------------
+
+def fe_beam(beam, n_elements, n):
+    """Hermite-cubic, consistent-mass FE of any Beam (free, pinned or clamped ends, inner
+    supports pinned), with about ``n_elements`` equal elements per unit length overall.
+
+    Solved as eigh(M, K) for the largest 1/omega^2: the lowest modes then keep full
+    precision (eigh(K, M) loses ~eps lam_max/lam_1, 1e-7 at 200 elements).  Returns the
+    first n omega (rad/s), the node abscissae and the nodal deflections of each mode,
+    (n_nodes, n), normalised like modal_basis: int rhoA Phi^2 dx = half the beam's mass.
+    """
+    n_el = [max(2, round(n_elements * l / beam.length)) for l in beam.spans]
+    nodes, props = [0.0], []
+    for l, E, m, ne in zip(beam.spans, beam.EI, beam.rhoA, n_el):
+        nodes += list(nodes[-1] + l * np.arange(1, ne + 1) / ne)
+        props += [(E, m)] * ne
+    nodes = np.array(nodes)
+    n_dof = 2 * nodes.size
+    K, M = np.zeros((n_dof, n_dof)), np.zeros((n_dof, n_dof))
+    for e, (E, m) in enumerate(props):
+        h = nodes[e + 1] - nodes[e]
+        s = slice(2 * e, 2 * e + 4)
+        K[s, s] += E / h ** 3 * np.array([[12, 6 * h, -12, 6 * h], [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+                                          [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h * h, -6 * h, 4 * h * h]])
+        M[s, s] += m * h / 420 * np.array([[156, 22 * h, 54, -13 * h], [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+                                           [54, 13 * h, 156, -22 * h], [-13 * h, -3 * h * h, -22 * h, 4 * h * h]])
+    support = np.concatenate([[0], np.cumsum(n_el)])
+    fixed = [2 * j for j in support[1:-1]]
+    for end, j in ((beam.left, 0), (beam.right, support[-1])):
+        if end != "free":
+            fixed.append(2 * j)
+        if end == "clamped":
+            fixed.append(2 * j + 1)
+    keep = np.setdiff1d(np.arange(n_dof), fixed)
+    mu, V = scipy.linalg.eigh(M[np.ix_(keep, keep)], K[np.ix_(keep, keep)],
+                              subset_by_index=[keep.size - n, keep.size - 1])
+    mu, V = mu[::-1], V[:, ::-1]
+    U = np.zeros((n_dof, n))
+    U[keep] = V / np.sqrt(mu)                   # V^T K V = 1, so U^T M U = 1
+    return 1.0 / np.sqrt(mu), nodes, U[0::2] * np.sqrt(0.5 * np.dot(beam.rhoA, beam.spans))
+
+
+CANTILEVER = Beam.uniform(12.0, 1e9, 5e3, "clamped", "free")
+CANTILEVER_LAMBDAS = [1.87510406871, 4.69409113297, 7.85475743824, 10.99554073488]  # cos cosh = -1
+
+
+def test_fe_reference_converges_at_h4_to_the_cantilever_closed_form():
+    """The FE of fe_beam on a cantilever: successive differences over 12, 24, 48, 96
+    elements shrink 16-fold (h^4: fitted orders 3.95-4.00 for modes 2-4; mode 1 reaches its
+    round-off floor, 3e-9, first), and 192 elements give the tabulated lambda l
+    (1.8751041, 4.6940911, 7.8547574, 10.9955407) to 3.7e-9 relative (tolerance 1e-8).
+    The FE used below is checked here."""
+    w = np.array([fe_beam(CANTILEVER, n, 4)[0] for n in (12, 24, 48, 96)])
+    order = np.log2((w[:-2] - w[1:-1]) / (w[1:-1] - w[2:]))[:, 1:]
+    assert np.all((order > 3.9) & (order < 4.1)), order
+    w = fe_beam(CANTILEVER, 192, 4)[0]
+    lam = CANTILEVER.spans[0] * (w ** 2 * CANTILEVER.rhoA[0] / CANTILEVER.EI[0]) ** 0.25
+    np.testing.assert_allclose(lam, CANTILEVER_LAMBDAS, rtol=1e-8, atol=0)
+
+
+FREE_END_CASES = {
+    "cantilever": CANTILEVER,
+    "free-clamped": Beam.uniform(12.0, 1e9, 5e3, "free", "clamped"),
+    "propped cantilever": Beam.uniform(18.0, 2e9, 6e3, "clamped", "pinned"),
+    "two spans, overhang": Beam((25.0, 8.0), (3e10, 2e10), (1.2e4, 9e3), "pinned", "free"),
+    "three unequal, free left": Beam((6.0, 28.0, 20.0), (1.0e10, 1.6e10, 1.2e10), (9e3, 1.2e4, 1.0e4),
+                                     "free", "pinned"),
+    "three unequal, clamped-free": Beam((20.0, 30.0, 9.0), (4e10, 6e10, 3e10), (9e3, 1.1e4, 8e3),
+                                        "clamped", "free"),
+    "two overhangs": ORTHO_CASES["overhangs"],
+}
+
+
+@pytest.mark.parametrize("name", list(FREE_END_CASES))
+def test_free_ends_and_overhangs_match_fe_frequencies_and_shapes(name):
+    """First 4 frequencies of modal_basis against the FE at 96 and 192 elements,
+    Richardson-extrapolated (h^4): achieved <= 3.9e-9 relative (the FE's round-off floor on
+    mode 1), tolerance 1.5e-8.  Mode shapes at the 193 FE nodes, up to sign, against the
+    192-element FE: achieved <= 6.4e-8 of each mode's largest value, tolerance 2e-7."""
+    beam = FREE_END_CASES[name]
+    modes = modal_basis(beam, 4)
+    coarse = fe_beam(beam, 96, 4)[0]
+    fine, nodes, U = fe_beam(beam, 192, 4)
+    np.testing.assert_allclose(modes.omega, fine + (fine - coarse) / 15, rtol=1.5e-8, atol=0)
+    phi = modes.shapes(nodes, derivs=(0,))[0].T           # (n_nodes, 4)
+    U = U * np.sign(np.sum(U * phi, axis=0))
+    err = np.max(np.abs(U - phi), axis=0) / np.max(np.abs(phi), axis=0)
+    assert np.all(err < 2e-7), err

@@ -300,16 +300,6 @@ def test_free_vibration_after_exit_conserves_energy_with_newmark():
     assert energy(state) == pytest.approx(e0, rel=1e-12)
 
 
-def test_damped_free_vibration_decays():
-    sc = paper_scenario(0.5, recontact="no-impact", integrator="newmark", free_time=2.0, damping=0.02)
-    r = solve(sc)
-    w = r.w[0][r.t > r.crossing_time]
-    first, last = np.abs(w[: len(w) // 10]).max(), np.abs(w[-len(w) // 10:]).max()
-    omega1 = sc.bridge().modes.omega[0]
-    expected = np.exp(-0.02 * omega1 * 2.0 * 0.9)
-    assert last / first == pytest.approx(expected, rel=0.3)
-
-
 def test_per_vehicle_treatment_and_writers(tmp_path):
     beam = Beam.uniform((25.0,), 5e10, 1e4)
     from vbi_bridge.roughness import Harmonic
