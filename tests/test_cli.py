@@ -1,12 +1,16 @@
 """The command line: JSON contracts and the bad-input contract (exit 2, one line)."""
 import json
+import math
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
 from master.cli import main
+from master.cosim import solve_cosim
+from master.scenario import paper_scenario
 
 
 def run_cli(capsys, *args):
@@ -15,21 +19,73 @@ def run_cli(capsys, *args):
     return code, out, err
 
 
+def frequencies(n, spans, EI, rhoA, top):
+    """The first n natural frequencies (rad/s, below ``top``) of a continuous beam on rigid
+    supports, pinned at both ends, independently of vbi_bridge: the roots in omega of
+    det K(omega) = 0, K the rotational dynamic stiffness of the support rotations, assembled from each
+    span's near-end stiffness S and carry-over C (Euler-Bernoulli, b^4 = omega^2 rhoA / EI,
+    L = b l):  S = EI b (cosh L sin L - sinh L cos L) / (1 - cosh L cos L),
+    C = EI b (sinh L - sin L) / (1 - cosh L cos L).  Sign changes of det K at its poles are
+    not roots (|det| is large there)."""
+    n_s = len(spans)
+
+    def det(omega):
+        K = np.zeros((n_s + 1, n_s + 1))
+        for s, (l, E, m) in enumerate(zip(spans, EI, rhoA)):
+            b = (omega**2 * m / E) ** 0.25
+            L = b * l
+            ch, sh, c, si = math.cosh(L), math.sinh(L), math.cos(L), math.sin(L)
+            S, C = ch * si - sh * c, sh - si
+            K[s:s + 2, s:s + 2] += E * b / (1 - ch * c) * np.array([[S, C], [C, S]])
+        return np.linalg.det(K)
+
+    grid = np.linspace(top * 1e-3, top, 4001)
+    values = [det(w) for w in grid]
+    roots = []
+    for lo, hi, f_lo, f_hi in zip(grid[:-1], grid[1:], values[:-1], values[1:]):
+        if f_lo * f_hi < 0:
+            root = brentq(det, lo, hi, xtol=1e-15, rtol=1e-15)
+            if abs(det(root)) < 1e-6 * (abs(f_lo) + abs(f_hi)):
+                roots.append(root)
+    assert len(roots) >= n
+    return np.array(roots[:n])
+
+
 def test_modes_json_matches_table(capsys):
     code, out, _ = run_cli(capsys, "modes", "--spans", "10", "10", "10", "-n", "6", "--json")
     assert code == 0
     data = json.loads(out)
+    # the published lambda = l (omega^2 rhoA / EI)^(1/4) (4 decimals) and the roots, EI = rhoA = 1
     np.testing.assert_allclose(data["lambda"], [3.1416, 3.5564, 4.2975, 6.2832, 6.7076, 7.4295], atol=1e-4)
-    omega = np.array(data["omega"])
-    np.testing.assert_allclose(omega, np.array(data["lambda"]) ** 2 / 100.0, rtol=1e-12)  # EI = rhoA = 1
+    omega = frequencies(6, [10.0] * 3, [1.0] * 3, [1.0] * 3, top=0.6)   # (measured: <= 1 ulp apart)
+    np.testing.assert_allclose(data["omega"], omega, rtol=1e-14)
+    np.testing.assert_allclose(data["lambda"], 10.0 * np.sqrt(omega), rtol=1e-14)
+    assert data["lambda"][0] == pytest.approx(math.pi, rel=1e-14)
+    assert data["lambda"][3] == pytest.approx(2 * math.pi, rel=1e-14)
 
 
 def test_modes_clamped_and_per_span_sections(capsys):
     code, out, _ = run_cli(capsys, "modes", "--spans", "1", "1", "--ends", "clamped", "-n", "4", "--json")
     assert code == 0
-    np.testing.assert_allclose(json.loads(out)["lambda"], [3.9266, 4.7300, 7.0686, 7.8532], atol=1e-4)
+    data = json.loads(out)
+    np.testing.assert_allclose(data["lambda"], [3.9266, 4.7300, 7.0686, 7.8532], atol=1e-4)
+    # two equal spans, outer ends clamped: a symmetric mode has no rotation over the middle
+    # support (each span clamped-clamped: cos L cosh L = 1), an antisymmetric one no moment
+    # there (clamped-pinned: tan L = tanh L)
+    cc = [brentq(lambda L: math.cos(L) * math.cosh(L) - 1, a, a + 1, xtol=1e-15) for a in (4.2, 7.4)]
+    cp = [brentq(lambda L: math.tan(L) - math.tanh(L), a, a + 0.5, xtol=1e-15) for a in (3.7, 6.9)]
+    np.testing.assert_allclose(data["lambda"], sorted(cc + cp), rtol=1e-14)
+    np.testing.assert_allclose(data["omega"], np.square(sorted(cc + cp)), rtol=1e-14)   # l = EI = rhoA = 1
     code, out, _ = run_cli(capsys, "modes", "--spans", "20", "30", "--EI", "4e10", "6e10", "--rhoA", "1e4", "-n", "2")
-    assert code == 0 and "omega" in out
+    assert code == 0
+    lines = out.splitlines()
+    assert lines[0].split() == ["i", "omega", "(rad/s)", "f", "(Hz)", "lambda"] and len(lines) == 3
+    table = np.array([[float(v) for v in line.split()] for line in lines[1:]])
+    omega = frequencies(2, [20.0, 30.0], [4e10, 6e10], [1e4, 1e4], top=120.0)
+    np.testing.assert_array_equal(table[:, 0], [1, 2])
+    np.testing.assert_allclose(table[:, 1], omega, rtol=6e-8)                  # printed to 8 digits
+    np.testing.assert_allclose(table[:, 2], omega / (2 * math.pi), rtol=6e-6)  # 6 digits
+    np.testing.assert_allclose(table[:, 3], 20.0 * (omega**2 * 1e4 / 4e10) ** 0.25, rtol=0, atol=5e-7)
 
 
 def test_run_json_fields(capsys):
@@ -38,11 +94,15 @@ def test_run_json_fields(capsys):
     data = json.loads(out)
     for key in ("Dd", "Dm", "min_contact_force_ratio", "separations", "impacts", "n_steps", "wall_s"):
         assert key in data
+    ref = solve_cosim(paper_scenario(0.65, rough=True, recontact="no-impact")).summary()   # the default solver
+    for key in ("Dd", "Dm", "min_contact_force_ratio", "n_steps", "Dd_points", "static_deflection"):
+        assert data[key] == ref[key], key
+    assert data["separations"] == ref["separations"] and data["impacts"] == ref["impacts"] == []
     assert data["separations"], "separation expected at alpha = 0.65"
     for sep in data["separations"]:
         assert set(sep) >= {"t_start", "t_end", "x_start", "x_end", "xi_start", "xi_end"}
         assert 0 <= sep["xi_start"] < sep["xi_end"] <= 1
-        assert sep["xi_start"] == pytest.approx(sep["x_start"] / 25.0)
+        assert sep["xi_start"] == pytest.approx(sep["x_start"] / 25.0, rel=1e-14)
 
 
 def test_run_flags_change_the_solution(capsys):
@@ -50,7 +110,12 @@ def test_run_flags_change_the_solution(capsys):
     _, b, _ = run_cli(capsys, "run", "--preset", "paper-smooth", "--alpha", "0.3", "--steps", "400",
                       "--integrator", "newmark", "--modes", "4", "--json")
     a, b = json.loads(a), json.loads(b)
-    assert b["n_steps"] >= 400 and a["n_steps"] < 400
+    ref_a = solve_cosim(paper_scenario(0.3))
+    ref_b = solve_cosim(paper_scenario(0.3, steps=400, integrator="newmark", n_modes=4))
+    for data, ref in ((a, ref_a), (b, ref_b)):
+        assert (data["Dd"], data["Dm"], data["n_steps"]) == (ref.Dd, ref.Dm, ref.n_steps)
+    assert (a["n_steps"], b["n_steps"]) == (200, 400)
+    # two discretisations of one crossing: close (measured 1.7e-3), not equal
     assert a["Dd"] != b["Dd"] and abs(a["Dd"] - b["Dd"]) < 0.01
 
 

@@ -30,7 +30,8 @@ def test_iqn_ils_solves_linear_problem_in_n_plus_two_passes(n):
     acc = IQNILS(reuse=0)
     acc.new_window()
     x, passes = solve(acc, H, np.zeros(n))
-    np.testing.assert_allclose(x, exact, rtol=1e-9, atol=1e-9)
+    # n + 1 secant pairs span the space: the exact solution, up to round-off (measured 2.2e-15)
+    np.testing.assert_allclose(x, exact, rtol=0, atol=5e-14)
     assert passes <= n + 2
 
 
@@ -45,7 +46,8 @@ def test_iqn_ils_reuse_makes_next_windows_fast():
         plain.new_window()
         plain_passes.append(solve(plain, H, x, tol=1e-10)[1])
         x, k = solve(acc, H, x, tol=1e-10)
-        np.testing.assert_allclose(x, exact, atol=1e-8)
+        # |x - x*| <= |(I - A)^-1| |H(x) - x| <= 4 sqrt(6) 1e-10 (eigenvalues of A: -2.5 .. 1.25)
+        np.testing.assert_allclose(x, exact, rtol=0, atol=1e-9)
         passes.append(k)
     assert max(passes[3:]) <= 6 and np.mean(passes[3:]) < 0.7 * np.mean(plain_passes[3:]), (passes, plain_passes)
 
@@ -59,13 +61,26 @@ def test_aitken_converges_where_plain_iteration_diverges():
     acc = Aitken()
     acc.new_window()
     x, passes = solve(acc, H, np.zeros(1))
-    np.testing.assert_allclose(x, exact, rtol=1e-10)
-    assert passes <= 6
+    # one dimension, linear: the second pass's secant step is exact, the third confirms it
+    np.testing.assert_allclose(x, exact, rtol=1e-14)
+    assert passes == 3
 
 
 def test_accelerators_on_a_nonlinear_map():
     H = lambda x: np.array([np.cos(x[0]) * 2.0 - x[1], 0.5 * np.sin(x[1]) + 1.0])  # noqa: E731
-    for acc in (IQNILS(reuse=0), Aitken()):
+    # the fixed point by Newton's method on H(x) - x = 0, with the Jacobian by hand
+    ref = np.zeros(2)
+    for _ in range(50):
+        J = np.array([[-2.0 * np.sin(ref[0]) - 1.0, -1.0], [0.0, 0.5 * np.cos(ref[1]) - 1.0]])
+        ref = ref - np.linalg.solve(J, H(ref) - ref)
+    assert np.abs(H(ref) - ref).max() < 1e-15
+    class Plain:          # x <- H(x): 47 passes here
+        def next(self, x, hx):
+            return hx
+    _, plain = solve(Plain(), H, np.zeros(2), tol=1e-11, maxit=200)
+    for acc, most in ((IQNILS(reuse=0), 12), (Aitken(), 20)):     # measured 10 and 17 passes
         acc.new_window()
-        x, _ = solve(acc, H, np.zeros(2), tol=1e-11)
-        np.testing.assert_allclose(H(x), x, atol=1e-10)
+        x, passes = solve(acc, H, np.zeros(2), tol=1e-11)
+        assert passes <= most < plain / 2
+        # |x - x*| <= |(I - J)^-1| |H(x) - x| (max norms; |(I - J)^-1| = 1.19 at x*; measured 8.6e-12, 2.7e-15)
+        np.testing.assert_allclose(x, ref, rtol=0, atol=1.5 * np.abs(H(x) - x).max() + 1e-15)

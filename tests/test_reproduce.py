@@ -66,13 +66,19 @@ def test_numbers_are_the_solvers(results):
 
 
 def test_paper_statements_on_the_quick_grid(results):
-    """No separation at alpha = 0.55, separation at 0.64 and 0.7 (NOTES.md section 1)."""
+    """No separation at alpha = 0.55, separation at 0.64 and 0.7 (NOTES.md section 1).  'ignore'
+    records no separation at all (the contact force may go negative), so for it the sign of
+    min p_c/W says whether the wheel would have left the deck."""
     _, summary = results
     rows = {(r["recontact"], r["alpha"]): r for r in summary["sweeps"]["fig13-16_rough"]}
+    assert set(rows) == {(t, a) for t in ("ignore", "no-impact", "impact") for a in (0.55, 0.64, 0.7)}
     for treatment in ("no-impact", "impact"):
-        assert rows[treatment, 0.55]["n_separations"] == 0
+        assert rows[treatment, 0.55]["n_separations"] == 0 and rows[treatment, 0.55]["min_contact_force_ratio"] > 0
         assert rows[treatment, 0.64]["n_separations"] > 0 and rows[treatment, 0.7]["n_separations"] > 0
-    assert all(r["n_separations"] == 0 for r in summary["sweeps"]["fig07-08_rough"])
+    assert rows["ignore", 0.55]["min_contact_force_ratio"] > 0
+    assert rows["ignore", 0.64]["min_contact_force_ratio"] < 0 and rows["ignore", 0.7]["min_contact_force_ratio"] < 0
+    below = summary["sweeps"]["fig07-08_rough"]          # alpha 0.2, 0.4: the wheel stays on the deck
+    assert [r["alpha"] for r in below] == [0.2, 0.4] and all(r["min_contact_force_ratio"] > 0 for r in below)
     assert rows["impact", 0.64]["n_impacts"] == len(summary["fig12_velocity"]) == 3
 
 
@@ -115,8 +121,9 @@ def test_figures_show_the_files_numbers(results, tmp_path):
     assert line["x"][0] <= first["t"] <= line["x"][-1]
     (pulse,) = drawn["fig09_impact_pulse.png"]
     weight = W
-    assert pulse["y"].max() == pytest.approx(first["p_im"] / weight) and pulse["y"][0] == 0.0
-    assert pulse["y"][-1] == pytest.approx(first["p_c0"] / weight)
+    # (measured: equal, and 1.2e-14 apart)
+    assert pulse["y"].max() == pytest.approx(first["p_im"] / weight, rel=1e-13) and pulse["y"][0] == 0.0
+    assert pulse["y"][-1] == pytest.approx(first["p_c0"] / weight, rel=1e-13)
     after, before = drawn["fig12_velocity_distribution.png"]
     mid = min(summary["fig12_velocity"], key=lambda v: abs(v["xi"] - 0.5))
     np.testing.assert_array_equal(after["y"], mid["after"])

@@ -37,9 +37,11 @@ def central(f, x, h):
 
 def test_smooth_is_zero_and_shaped_like_x():
     x = np.linspace(0, 3, 6).reshape(2, 3)
-    for out in Smooth()(x):
-        assert out.shape == (2, 3) and not out.any()
-    assert all(np.ndim(v) == 0 for v in Smooth()(1.0))
+    out = Smooth()(x)
+    assert len(out) == 3       # r, r', r''
+    for v in out:
+        assert v.shape == (2, 3) and not v.any()
+    assert [np.ndim(v) for v in Smooth()(1.0)] == [0, 0, 0]
     assert Smooth().describe() == {"kind": "none"}
 
 
@@ -52,9 +54,10 @@ def test_harmonic_quarter_points_by_hand():
     r, dr, ddr = Harmonic(d, lb)(x)
     # r = (d/2)(1 - cos kx), r' = (d/2) k sin kx, r'' = (d/2) k^2 cos kx, evaluated by hand
     np.testing.assert_allclose(r, [0, d / 2, d, d / 2, 0, d], atol=1e-18)
-    np.testing.assert_allclose(dr, [0, d / 2 * k, 0, -d / 2 * k, 0, 0], atol=1e-16)
+    # (measured 2.2e-18: sin(7 pi) is 8.6e-16, not 0)
+    np.testing.assert_allclose(dr, [0, d / 2 * k, 0, -d / 2 * k, 0, 0], atol=1e-17)
     np.testing.assert_allclose(ddr, [d / 2 * k**2, 0, -d / 2 * k**2, 0, d / 2 * k**2, -d / 2 * k**2],
-                               atol=1e-16)
+                               atol=1e-17)
 
 
 def test_harmonic_general_points_and_shapes():
@@ -66,7 +69,7 @@ def test_harmonic_general_points_and_shapes():
     np.testing.assert_allclose(dr, 0.005 * (TWO_PI / 0.7) * np.sin(TWO_PI * x / 0.7), rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(ddr, 0.005 * (TWO_PI / 0.7) ** 2 * np.cos(TWO_PI * x / 0.7), rtol=1e-12,
                                atol=1e-13)
-    assert all(isinstance(v, np.ndarray) and v.shape == () for v in Harmonic(d, lb)(1.0))
+    assert [(type(v), v.shape) for v in Harmonic(d, lb)(1.0)] == [(np.ndarray, ())] * 3
 
 
 @pytest.mark.parametrize("kwargs, field", [
@@ -93,8 +96,8 @@ def test_from_paper_numbers():
     interior = r[1:-1]
     dips = np.flatnonzero((interior < r[:-2]) & (interior < r[2:]))
     assert dips.size == 10
-    np.testing.assert_allclose(r[dips + 1], h.depth, rtol=1e-9)
-    assert abs(r[0]) < 1e-18 and abs(r[-1]) < 1e-15
+    np.testing.assert_allclose(r[dips + 1], h.depth, rtol=1e-14)
+    assert abs(r[0]) < 1e-18 and abs(r[-1]) < 1e-18
 
 
 @pytest.mark.parametrize("name, value", [("r_l", 0), ("span", -1), ("EI", 0), ("weight", float("nan")),
@@ -124,8 +127,11 @@ def test_iso_variance_matches_psd_integral(long_road):
     iso, _, _, r = long_road
     # ∫ G_d(n0) (n/n0)^-2 dn over [0.01, 10] = G_d(n0) n0^2 (1/0.01 - 1/10)
     expected = 256e-6 * 0.1**2 * (1 / 0.01 - 1 / 10)
-    assert np.var(r) == pytest.approx(expected, rel=0.03)
-    assert abs(np.mean(r)) < 0.05 * math.sqrt(expected)
+    assert iso.variance == pytest.approx(expected, rel=1e-14)
+    # the waves' amplitudes are the band powers' (only the phases are random): over 4 km the
+    # sample variance and mean miss them by the cross terms only (measured 9.7e-4 and 2.8e-4)
+    assert np.var(r) == pytest.approx(expected, rel=5e-3)
+    assert abs(np.mean(r)) < 2e-3 * math.sqrt(expected)
 
 
 def test_iso_periodogram_follows_inverse_square(long_road):
@@ -143,9 +149,9 @@ def test_iso_periodogram_follows_inverse_square(long_road):
     centres, levels = np.array(centres), np.array(levels)
     # for an n^-2 law the mean over [a, 2a] equals the value at the geometric centre
     truth = 256e-6 * (centres / 0.1) ** -2
-    np.testing.assert_allclose(levels, truth, rtol=0.15)
+    np.testing.assert_allclose(levels, truth, rtol=0.01)          # measured 2.6e-3
     slope = np.polyfit(np.log(centres), np.log(levels), 1)[0]
-    assert slope == pytest.approx(-2.0, abs=0.05)
+    assert slope == pytest.approx(-2.0, abs=2e-3)                 # measured 3.6e-4
 
 
 def test_iso_fast_evaluation_equals_direct_spectral_sum():
@@ -159,9 +165,10 @@ def test_iso_fast_evaluation_equals_direct_spectral_sum():
     x = np.linspace(-5, 60, 41)
     arg = TWO_PI * np.outer(x, n) + phi
     r, dr, ddr = iso(x)
-    np.testing.assert_allclose(r, np.cos(arg) @ amp, rtol=0, atol=1e-13)
-    np.testing.assert_allclose(dr, -np.sin(arg) @ (amp * TWO_PI * n), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(ddr, -np.cos(arg) @ (amp * (TWO_PI * n) ** 2), rtol=0, atol=1e-11)
+    # round-off of 37-term sums of size 0.025, 0.13, 1.3 (measured 6.3e-16, 6.1e-15, 1.6e-13)
+    np.testing.assert_allclose(r, np.cos(arg) @ amp, rtol=0, atol=6e-15)
+    np.testing.assert_allclose(dr, -np.sin(arg) @ (amp * TWO_PI * n), rtol=0, atol=6e-14)
+    np.testing.assert_allclose(ddr, -np.cos(arg) @ (amp * (TWO_PI * n) ** 2), rtol=0, atol=2e-12)
 
 
 def test_iso_derivatives_by_finite_differences():
@@ -186,18 +193,18 @@ def test_iso_class_scaling():
     x = np.linspace(0, 30, 50)
     a, c, h = (ISO8608(k, seed=2)(x) for k in ("A", "C", "H"))
     for va, vc, vh in zip(a, c, h):
-        np.testing.assert_allclose(vc, 4 * va, rtol=1e-12, atol=0)     # sqrt(256/16)
-        np.testing.assert_allclose(vh, 128 * va, rtol=1e-12, atol=0)   # sqrt(262144/16)
+        np.testing.assert_allclose(vc, 4 * va, rtol=1e-15, atol=0)     # sqrt(256/16) (measured: exact)
+        np.testing.assert_allclose(vh, 128 * va, rtol=1e-15, atol=0)   # sqrt(262144/16)
     # Gd0 overrides the class value (m^3)
     b = ISO8608("B", seed=2)(x)[0]
-    np.testing.assert_allclose(ISO8608("A", seed=2, Gd0=64e-6)(x)[0], b, rtol=1e-12)
-    assert ISO8608("A").variance == pytest.approx(GD0_A * 0.01 * (100 - 0.1), rel=1e-12)
+    np.testing.assert_allclose(ISO8608("A", seed=2, Gd0=64e-6)(x)[0], b, rtol=1e-15, atol=0)
+    assert ISO8608("A").variance == pytest.approx(GD0_A * 0.01 * (100 - 0.1), rel=1e-14)
 
 
 def test_iso_shapes_and_describe():
     iso = ISO8608("C", seed=9, n_waves=50)
-    assert all(v.shape == () for v in iso(2.0))
-    assert all(v.shape == (3, 2) for v in iso(np.ones((3, 2))))
+    assert [v.shape for v in iso(2.0)] == [()] * 3
+    assert [v.shape for v in iso(np.ones((3, 2)))] == [(3, 2)] * 3
     d = iso.describe()
     json.dumps(d)
     assert make_roughness(**d) == iso
@@ -257,7 +264,7 @@ def _relative_errors(profile, x):
 def test_profile_recovers_smooth_function(noisy_profile):
     x = np.linspace(3, 37, 500)     # away from the ends, where the spline's r'' -> 0
     (er, edr, eddr), rms = _relative_errors(Profile(XP, truth(XP)[0]), x)
-    assert er < 1e-5 and edr < 1e-4 and eddr < 2e-3          # exact samples
+    assert er < 3e-6 and edr < 1e-5 and eddr < 2e-3          # exact samples (measured 6.5e-7, 2.4e-6, 3.9e-4)
     (er, edr, eddr), rms = _relative_errors(noisy_profile, x)
     # GCV trades bias against noise for r, not r'': r'' is the hardest to get back
     assert er < 2e-3 and edr < 0.02 and eddr < 0.2 and rms < 0.1
@@ -267,13 +274,14 @@ def test_profile_derivatives_by_finite_differences(noisy_profile):
     x = np.random.default_rng(1).uniform(0.1, 39.9, 200)
     _, dr, ddr = noisy_profile(x)
     fd1, fd2 = central(noisy_profile, x, 1e-5)
-    np.testing.assert_allclose(fd1, dr, rtol=0, atol=1e-6 * np.max(np.abs(dr)))
-    np.testing.assert_allclose(fd2, ddr, rtol=0, atol=1e-5 * np.max(np.abs(ddr)))
+    # a cubic spline: h^2 r^(3)/6 and round-off only (measured 2.4e-10 and 3.2e-10 of the max)
+    np.testing.assert_allclose(fd1, dr, rtol=0, atol=5e-9 * np.max(np.abs(dr)))
+    np.testing.assert_allclose(fd2, ddr, rtol=0, atol=5e-9 * np.max(np.abs(ddr)))
 
 
 def test_profile_range(noisy_profile):
     p = noisy_profile
-    assert all(v.shape == () for v in p(40.0))
+    assert [v.shape for v in p(40.0)] == [()] * 3
     for bad in (-0.01, 40.01, [1.0, 45.0]):
         with raises_field("x"):
             p(bad)
@@ -288,9 +296,13 @@ def test_profile_range(noisy_profile):
 def test_profile_smoothing_zero_interpolates():
     xs = np.array([0.0, 1.0, 2.5, 3.0, 4.0, 6.0])
     rs = np.array([0.0, 1e-3, -2e-3, 5e-4, 0.0, 1e-3])
-    np.testing.assert_allclose(Profile(xs, rs, smoothing=0.0)(xs)[0], rs, atol=1e-15)
-    # a large lam tends to the least-squares straight line: r'' ~ 0
-    assert np.max(np.abs(Profile(xs, rs, smoothing=1e6)(xs)[2])) < 1e-6
+    np.testing.assert_allclose(Profile(xs, rs, smoothing=0.0)(xs)[0], rs, rtol=0, atol=1e-18)  # a few ulps
+    # a large lam tends to the least-squares straight line (measured 3.2e-9 from it, r'' 2e-9)
+    slope, intercept = np.polyfit(xs, rs, 1)
+    stiff = Profile(xs, rs, smoothing=1e6)(xs)
+    np.testing.assert_allclose(stiff[0], slope * xs + intercept, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(stiff[1], slope, rtol=0, atol=1e-8)
+    assert np.max(np.abs(stiff[2])) < 1e-8
 
 
 @pytest.mark.parametrize("x, r, smoothing, field", [

@@ -1,5 +1,6 @@
-"""Scenario files (master.scenario_file, ``vbi-cosim run SCENARIO.toml``): the examples run,
-the paper's files are the presets, every bad input is one line naming its key (exit 2)."""
+"""Scenario files (master.scenario_file, ``vbi-cosim run SCENARIO.toml``): the examples' contents,
+the paper's files are the presets, a file runs the crossing built by hand, every bad input is
+one line naming its key (exit 2).  The examples' numbers: tests/test_examples.py."""
 import json
 import math
 from pathlib import Path
@@ -7,12 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from scipy.optimize import brentq
+
 from master.cli import main
-from master.scenario import preset
+from master.monolithic import solve
+from master.scenario import Scenario, preset
 from master.scenario_file import load_scenario, loads_scenario
-from vbi_bridge.beam import Beam, natural_frequencies
+from vbi_bridge.beam import Beam
 from vbi_bridge.errors import ParameterError
 from vbi_bridge.roughness import ISO8608, Harmonic, Profile
+from vbi_vehicle.kinematics import SpeedLaw
+from vbi_vehicle.vehicle import Vehicle
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -45,45 +51,17 @@ def test_paper_file_gives_the_presets_Dd_through_the_cli(capsys):
     assert a["separations"] == b["separations"] and len(a["separations"]) == 4
 
 
-def _well_formed(data, n_vehicles, length):
-    assert math.isfinite(data["Dd"]) and math.isfinite(data["Dm"])
-    assert data["Dd"] > 1.0 and data["Dm"] > 1.0        # a moving load magnifies the static response
-    assert all(math.isfinite(v) and v > 0 for v in data["Dd_points"])
-    assert len(data["Dd_points"]) == len(data["monitors"])
-    for sep in data["separations"]:
-        assert set(sep) >= {"vehicle", "t_start", "t_end", "x_start", "x_end", "xi_start", "xi_end"}
-        assert 0 <= sep["vehicle"] < n_vehicles
-        assert sep["t_start"] < sep["t_end"]
-        assert 0 <= sep["xi_start"] < sep["xi_end"] <= 1
-        assert sep["xi_start"] == pytest.approx(sep["x_start"] / length)
-    for imp in data["impacts"]:
-        assert 0 <= imp["xi"] <= 1 and 0 <= imp["vehicle"] < n_vehicles
-
-
-@pytest.mark.parametrize("name, n_vehicles, length, solver", [
-    ("paper_smooth.toml", 1, 25.0, "cosim"),
-    ("paper_rough.toml", 1, 25.0, "cosim"),
-    ("highway_3span_iso_c.toml", 3, 100.0, "cosim"),
-    ("railway_10_vehicle_train.toml", 10, 64.0, "monolithic"),
-])
-def test_examples_run(capsys, name, n_vehicles, length, solver):
-    scenario, options = load_scenario(EXAMPLES / name)
-    assert len(scenario.vehicles) == n_vehicles and scenario.beam.length == length
-    code, out, err = run_cli(capsys, "run", EXAMPLES / name, "--json")
-    assert code == 0, err
-    data = json.loads(out)
-    assert data["solver"] == solver == options["solver"]
-    assert data["n_steps"] >= scenario.steps
-    assert len(data["scenario"]["vehicles"]) == n_vehicles
-    _well_formed(data, n_vehicles, length)
-    if name == "paper_rough.toml":            # the paper: separation above alpha ~ 0.59, with impacts
-        assert len(data["separations"]) == 4 and len(data["impacts"]) == 3
-
-
+# (each example against independent values: tests/test_examples.py)
 def test_examples_text_output(capsys):
     code, out, _ = run_cli(capsys, "run", EXAMPLES / "railway_10_vehicle_train.toml")
     assert code == 0
-    assert "railway 10-car train: 10 vehicle(s)" in out and "D_d =" in out
+    scenario, _ = load_scenario(EXAMPLES / "railway_10_vehicle_train.toml")
+    ref = solve(scenario)                      # the file's solver, called directly
+    lines = out.splitlines()
+    assert lines[0] == ("railway 10-car train: 10 vehicle(s), recontact = impact, 10 modes, 500 steps "
+                        "(wilson, monolithic)")
+    assert lines[1] == (f"  D_d = {ref.Dd:.4f}   D_m = {ref.Dm:.4f}   "
+                        f"min p_c/W = {ref.min_contact_force_ratio:.4f}")
 
 
 def test_highway_and_railway_contents():
@@ -135,8 +113,13 @@ def test_ratio_keys_against_closed_forms():
                  "kappa = 0.4\nkappa0 = 0.2\nOmega = 2.0\nzeta_v = 0.1"),
                 ("spans = [25.0]", "spans = [20.0, 30.0]"), ("v0 = 50.0", "alpha = 0.3"))
     s, _ = loads_scenario(text)
-    beam = Beam((20.0, 30.0), (5e10,) * 2, (1e4,) * 2)
-    omega_1 = natural_frequencies(beam, 1)[0]
+    # omega_1 of two pinned spans 20 + 30 m (one EI, rhoA), independently of vbi_bridge: the
+    # rotational dynamic stiffnesses at the middle support sum to zero,
+    # coth(b l1) - cot(b l1) + coth(b l2) - cot(b l2) = 0, with b^4 = omega^2 rhoA / EI;
+    # the first root lies between the poles b = pi/30 and pi/20
+    f = lambda b: sum(1 / math.tanh(b * l) - 1 / math.tan(b * l) for l in (20.0, 30.0))   # noqa: E731
+    beta = brentq(f, math.pi / 30 * (1 + 1e-9), math.pi / 20 * (1 - 1e-9), xtol=1e-16, rtol=1e-15)
+    omega_1 = beta**2 * math.sqrt(5e10 / 1e4)
     v = s.vehicles[0]
     assert v.M1 + v.M2 == pytest.approx(0.4 * 1e4 * 50.0, rel=1e-14)           # kappa of the whole bridge
     assert v.M1 / v.M2 == pytest.approx(0.2, rel=1e-14)
@@ -161,7 +144,11 @@ def test_solver_section_and_per_vehicle_recontact():
     s, options = loads_scenario(text)
     assert [v.offset for v in s.vehicles] == [0.0, 10.0] and s.speed.v0 == pytest.approx(20.0) and s.speed.a == 0.5
     assert s.recontact == ("plastic", "ignore") and s.integrator == "newmark" and s.free_time == 0.2
-    assert s.steps == math.ceil(s.crossing_time / 0.01 - 1e-9)
+    # the second vehicle, 10 m behind, leaves the 25 m span when the front is at 35 m:
+    # 20 t + 0.5 t^2 / 2 = 35
+    crossing = (-20.0 + math.sqrt(20.0**2 + 2 * 0.5 * 35.0)) / 0.5
+    assert s.crossing_time == pytest.approx(crossing, rel=1e-14)
+    assert s.steps == math.ceil(crossing / 0.01) == 172
     assert options == dict(solver="monolithic", scheme="jacobi", acceleration="aitken", coupling_tol=1e-8)
 
 
@@ -173,7 +160,23 @@ def test_profile_relative_to_the_file(tmp_path):
     path.write_text(edit(("[speed]", '[roughness]\nkind = "profile"\npath = "data/deck.csv"\nsmoothing = 0.0\n[speed]')))
     s, _ = load_scenario(path)
     assert isinstance(s.roughness, Profile) and s.roughness.source == str(tmp_path / "data" / "deck.csv")
-    np.testing.assert_allclose(s.roughness(np.array([3.0]))[0], 1e-3 * np.sin(3.0), atol=1e-6)
+    # an interpolating cubic spline (smoothing 0) of 1e-3 sin x on knots h = 27/59 m apart:
+    # error <= 5/384 h^4 max|r^(4)| = 5.7e-7 (measured 2.6e-8)
+    h = 27.0 / 59
+    np.testing.assert_allclose(s.roughness(np.array([3.0]))[0], 1e-3 * np.sin(3.0), rtol=0,
+                               atol=5 / 384 * h**4 * 1e-3)
+
+
+def base_by_hand(**kw):
+    """BASE built directly (not through the parser), run by the monolithic solver."""
+    beam = Beam((25.0,), (5e10,), (1e4,))
+    return solve(Scenario(beam, (Vehicle(25000.0, 100000.0, 1.4e7, 2.9e5),), SpeedLaw(50.0), **{"steps": 50, **kw}))
+
+
+def same_run(data, ref):
+    for key in ("Dd", "Dm", "min_contact_force_ratio", "n_steps", "crossing_time"):
+        assert data[key] == ref.summary()[key], key
+    np.testing.assert_array_equal(data["Dd_points"], ref.Dd_points)
 
 
 def test_base_is_valid_and_runs(tmp_path, capsys):
@@ -181,7 +184,9 @@ def test_base_is_valid_and_runs(tmp_path, capsys):
     path.write_text(BASE)
     code, out, err = run_cli(capsys, "run", path, "--json")
     assert code == 0, err
-    assert json.loads(out)["n_steps"] >= 50
+    data = json.loads(out)
+    assert data["solver"] == "monolithic"
+    same_run(data, base_by_hand())
 
 
 def test_cli_flags_with_a_file(tmp_path, capsys):
@@ -190,7 +195,8 @@ def test_cli_flags_with_a_file(tmp_path, capsys):
     code, out, _ = run_cli(capsys, "run", path, "--steps", "120", "--integrator", "newmark", "--modes", "4", "--json")
     assert code == 0
     data = json.loads(out)
-    assert data["n_steps"] >= 120 and data["scenario"]["integrator"] == "newmark" and data["scenario"]["n_modes"] == 4
+    assert data["scenario"]["integrator"] == "newmark" and data["scenario"]["n_modes"] == 4
+    same_run(data, base_by_hand(steps=120, integrator="newmark", n_modes=4))
     for extra in (["--preset", "paper-smooth"], ["--alpha", "0.3"], ["--kappa", "0.3"]):
         code, out, err = run_cli(capsys, "run", path, *extra)
         assert code == 2 and out == "" and len(err.strip().splitlines()) == 1

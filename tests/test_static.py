@@ -1,4 +1,5 @@
-"""Exact static influence lines against closed forms, reciprocity and the modal static limit."""
+"""Exact static influence lines against closed forms, the three-moment equation, reciprocity and
+the modal static limit."""
 import numpy as np
 import pytest
 
@@ -9,14 +10,67 @@ from vbi_bridge.static import influence_lines, static_response
 
 L, EI = 24.0, 3.0e9
 A = np.linspace(0.0, L, 49)  # load positions, including the supports
+# Closed forms are met to round-off (measured <= 5e-15 of the largest value): tolerance 2e-14.
+TOL = 2e-14
+
+
+def three_moment(spans, EI, ends, x_eval, x_load):
+    """Influence lines (w up, M sagging, per unit downward load) of a continuous beam on rigid
+    supports, each outer end pinned or clamped, by Clapeyron's three-moment equation for the
+    support moments (a clamped end: an extra span of zero length), then each span a simple
+    span under its load and its two end moments (EI w'' = M, w = 0 at both ends)."""
+    spans = np.asarray(spans, float)
+    n = spans.size
+    EI = np.broadcast_to(np.asarray(EI, float), spans.shape)
+    f = spans / EI
+    nodes = np.concatenate([[0.0], np.cumsum(spans)])
+    unknown = [i for i in range(n + 1) if 0 < i < n or (i == 0 and ends[0] == "clamped")
+               or (i == n and ends[1] == "clamped")]
+    A = np.zeros((len(unknown), n + 1))
+    for r, i in enumerate(unknown):
+        if i >= 1:
+            A[r, i - 1] += f[i - 1]
+            A[r, i] += 2 * f[i - 1]
+        if i <= n - 1:
+            A[r, i] += 2 * f[i]
+            A[r, i + 1] += f[i]
+    A = A[:, unknown]
+    span_of = lambda x: min(int(np.searchsorted(nodes, x, side="right")) - 1, n - 1)   # noqa: E731
+    x_eval, x_load = np.atleast_1d(np.asarray(x_eval, float)), np.atleast_1d(np.asarray(x_load, float))
+    W, M = np.zeros((x_eval.size, x_load.size)), np.zeros((x_eval.size, x_load.size))
+    for j, xl in enumerate(x_load):
+        s = span_of(xl)
+        l, E, a = spans[s], EI[s], xl - nodes[s]
+        b = l - a
+        rhs = np.zeros(n + 1)
+        rhs[s] -= b * (l**2 - b**2) / (l * E)        # support s, the left end of span s
+        rhs[s + 1] -= a * (l**2 - a**2) / (l * E)    # support s + 1, its right end
+        m = np.zeros(n + 1)
+        if unknown:
+            m[unknown] = np.linalg.solve(A, rhs[unknown])
+        for i, xe in enumerate(x_eval):
+            k = span_of(xe)
+            lk, Ek, x = spans[k], EI[k], xe - nodes[k]
+            MA, MB = m[k], m[k + 1]
+            M[i, j] = MA * (1 - x / lk) + MB * x / lk
+            W[i, j] = (MA * (x**2 / 2 - x**3 / (6 * lk) - lk * x / 3) + MB * (x**3 / (6 * lk) - lk * x / 6)) / Ek
+            if k == s:          # the load's own span
+                if x <= a:
+                    M[i, j] += b * x / lk
+                    W[i, j] -= b * x * (lk**2 - b**2 - x**2) / (6 * Ek * lk)
+                else:
+                    M[i, j] += a * (lk - x) / lk
+                    W[i, j] -= a * (lk - x) * (lk**2 - a**2 - (lk - x)**2) / (6 * Ek * lk)
+    return W, M
+
 
 
 def test_simply_supported_midspan_deflection_and_moment():
     beam = Beam.uniform(L, EI, 8e3)
     w, M = influence_lines(beam, [L / 2], A)
     a = np.minimum(A, L - A)  # symmetric about mid-span
-    np.testing.assert_allclose(w[0], -a * (3 * L ** 2 - 4 * a ** 2) / (48 * EI), rtol=1e-12, atol=1e-22)
-    np.testing.assert_allclose(M[0], a / 2, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(w[0], -a * (3 * L ** 2 - 4 * a ** 2) / (48 * EI), rtol=TOL, atol=1e-30)
+    np.testing.assert_allclose(M[0], a / 2, rtol=TOL, atol=1e-30)
     assert w.shape == M.shape == (1, A.size)
 
 
@@ -29,8 +83,8 @@ def test_simply_supported_response_everywhere():
     left = X <= a  # section left of the load
     w_ex = np.where(left, -b * X * (L ** 2 - b ** 2 - X ** 2), -a * (L - X) * (L ** 2 - a ** 2 - (L - X) ** 2)) / (6 * EI * L)
     M_ex = np.where(left, b * X, a * (L - X)) / L
-    np.testing.assert_allclose(w, w_ex, rtol=0, atol=1e-12 * np.abs(w_ex).max())
-    np.testing.assert_allclose(M, M_ex, rtol=0, atol=1e-12 * np.abs(M_ex).max())
+    np.testing.assert_allclose(w, w_ex, rtol=0, atol=TOL * np.abs(w_ex).max())
+    np.testing.assert_allclose(M, M_ex, rtol=0, atol=TOL * np.abs(M_ex).max())
 
 
 def test_propped_cantilever():
@@ -43,9 +97,9 @@ def test_propped_cantilever():
     M_ex = R_B * (L - X) - np.maximum(a - X, 0.0)
     cant = np.where(X <= a, X ** 2 * (3 * a - X), a ** 2 * (3 * X - a)) / (6 * EI)  # tip-free cantilever
     w_ex = -(cant - R_B * X ** 2 * (3 * L - X) / (6 * EI))
-    np.testing.assert_allclose(M, M_ex, rtol=0, atol=1e-12 * L)
-    np.testing.assert_allclose(M[0], -A * (L - A) * (2 * L - A) / (2 * L ** 2), rtol=0, atol=1e-12 * L)
-    np.testing.assert_allclose(w, w_ex, rtol=0, atol=1e-12 * np.abs(w_ex).max())
+    np.testing.assert_allclose(M, M_ex, rtol=0, atol=TOL * L)
+    np.testing.assert_allclose(M[0], -A * (L - A) * (2 * L - A) / (2 * L ** 2), rtol=0, atol=TOL * L)
+    np.testing.assert_allclose(w, w_ex, rtol=0, atol=TOL * np.abs(w_ex).max())
 
 
 def test_two_unequal_spans_support_moment_three_moment_equation():
@@ -55,9 +109,9 @@ def test_two_unequal_spans_support_moment_three_moment_equation():
     _, M = influence_lines(beam, [l1], a)
     # 2 M_B (l1/EI1 + l2/EI2) = -a (l1^2 - a^2)/(l1 EI1) per unit load in span 1
     M_B = -a * (l1 ** 2 - a ** 2) / (2 * l1 * EI1 * (l1 / EI1 + l2 / EI2))
-    np.testing.assert_allclose(M[0], M_B, rtol=0, atol=1e-12 * l1)
+    np.testing.assert_allclose(M[0], M_B, rtol=0, atol=TOL * l1)
     _, M_mid = influence_lines(beam, [l1 / 2], [l1 / 2])  # load at mid-span 1
-    np.testing.assert_allclose(M_mid[0, 0], l1 / 4 + M_B[10] / 2, rtol=1e-12)
+    np.testing.assert_allclose(M_mid[0, 0], l1 / 4 + M_B[10] / 2, rtol=TOL)
 
 
 def test_overhang_tip():
@@ -65,8 +119,8 @@ def test_overhang_tip():
     c, l = 6.0, 20.0
     beam = Beam.uniform((c, l), EI, 8e3, "free", "pinned")
     w, M = influence_lines(beam, [0.0, c, c + l / 2], [0.0])
-    np.testing.assert_allclose(w[0, 0], -c ** 2 * (c + l) / (3 * EI), rtol=1e-12)
-    np.testing.assert_allclose(M[:, 0], [0.0, -c, -c / 2], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(w[0, 0], -c ** 2 * (c + l) / (3 * EI), rtol=TOL)
+    np.testing.assert_allclose(M[:, 0], [0.0, -c, -c / 2], rtol=TOL, atol=TOL * c)
     assert w[1, 0] == pytest.approx(0.0, abs=1e-20)  # the support does not move
 
 
@@ -76,7 +130,7 @@ THREE = Beam((18.0, 30.0, 24.0), (9e9, 1.8e10, 1.2e10), (9e3, 1.3e4, 1.1e4), "pi
 def test_maxwell_reciprocity_and_static_response_is_the_sum():
     x = np.array([3.0, 18.0, 25.0, 48.0, 60.0, 72.0])
     w, M = influence_lines(THREE, x, x)
-    np.testing.assert_allclose(w, w.T, rtol=1e-12, atol=1e-12 * np.abs(w).max())
+    np.testing.assert_allclose(w, w.T, rtol=0, atol=TOL * np.abs(w).max())
     rng = np.random.default_rng(3)
     xl, P = rng.uniform(0, THREE.length, 7), rng.uniform(1e4, 1e5, 7)
     ws, Ms = static_response(THREE, xl, P, x)
@@ -84,6 +138,21 @@ def test_maxwell_reciprocity_and_static_response_is_the_sum():
     np.testing.assert_allclose(ws, wi @ P, rtol=1e-14)
     np.testing.assert_allclose(Ms, Mi @ P, rtol=1e-14)
     assert ws.shape == Ms.shape == (6,)
+    wt, Mt = three_moment(THREE.spans, THREE.EI, ("pinned", "clamped"), x, xl)
+    np.testing.assert_allclose(ws, wt @ P, rtol=0, atol=TOL * np.abs(wt @ P).max())
+    np.testing.assert_allclose(Ms, Mt @ P, rtol=0, atol=TOL * np.abs(Mt @ P).max())
+
+
+@pytest.mark.parametrize("ends", [("pinned", "clamped"), ("clamped", "clamped"), ("pinned", "pinned")])
+def test_three_spans_everywhere_against_the_three_moment_equation(ends):
+    """Unequal spans and EI: w and M at 40 points for 145 load positions (measured 2.5e-15)."""
+    beam = Beam(THREE.spans, THREE.EI, THREE.rhoA, *ends)
+    x_e = np.unique(np.r_[np.linspace(0.0, beam.length, 37), 3.0, 25.0, 60.0])
+    x_l = np.linspace(0.0, beam.length, 145)
+    w, M = influence_lines(beam, x_e, x_l)
+    wt, Mt = three_moment(beam.spans, beam.EI, ends, x_e, x_l)
+    np.testing.assert_allclose(w, wt, rtol=0, atol=TOL * np.abs(wt).max())
+    np.testing.assert_allclose(M, Mt, rtol=0, atol=TOL * np.abs(Mt).max())
 
 
 def test_modal_static_limit_converges_to_the_influence_line():
@@ -113,8 +182,10 @@ def test_loads_off_the_bridge_and_vectorisation():
     off = (x_l < 0) | (x_l > THREE.length)
     assert np.all(w[:, off] == 0) and np.all(M[:, off] == 0)
     assert np.all(np.isfinite(w)) and np.all(np.isfinite(M))
-    on = np.flatnonzero(~off)
-    np.testing.assert_allclose(w[:, on[::1000]], influence_lines(THREE, [20.0, 50.0], x_l[on[::1000]])[0], rtol=1e-14)
+    on = np.flatnonzero(~off)[::1000]
+    wt, Mt = three_moment(THREE.spans, THREE.EI, ("pinned", "clamped"), [20.0, 50.0], x_l[on])
+    np.testing.assert_allclose(w[:, on], wt, rtol=0, atol=TOL * np.abs(wt).max())
+    np.testing.assert_allclose(M[:, on], Mt, rtol=0, atol=TOL * np.abs(Mt).max())
 
 
 @pytest.mark.parametrize("call, field", [

@@ -5,9 +5,9 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from master.cli import main
@@ -58,59 +58,100 @@ def test_alpha_range_includes_stop_and_rounds():
     assert parse_alpha("0.1:0.35:0.1") == (0.1, 0.2, 0.3)
 
 
-def test_other_usage_errors_exit_2(capsys, tmp_path):
-    out = str(tmp_path / "s")
-    for args in (["--alpha", "0.1:0.2:0.1"],                                          # no scenario
-                 ["--preset", "paper-rough", "--alpha", "0.1:0.2:0.1", "--executor", "dask"],   # no --scheduler
-                 ["--preset", "paper-rough", "--alpha", "0.1:0.2:0.1", "--recontact", "plastic"]):  # cosim
-        assert main(["sweep", *args, "--out", out]) == 2
-        err = capsys.readouterr().err
-        assert len(err.strip().splitlines()) == 1, err
-    assert "--scheduler" in err or "plastic" in err
+@pytest.mark.parametrize("args, names", [
+    (["--alpha", "0.1:0.2:0.1"], ["--preset", "SCENARIO.toml"]),                                    # no scenario
+    (["--preset", "paper-rough", "--alpha", "0.1:0.2:0.1", "--executor", "dask"], ["--scheduler"]),
+    (["--preset", "paper-rough", "--alpha", "0.1:0.2:0.1", "--recontact", "plastic"], ["plastic", "cosim"]),
+])
+def test_other_usage_errors_exit_2(capsys, tmp_path, args, names):
+    assert main(["sweep", *args, "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    for name in names:
+        assert name in err, err
+    assert not (tmp_path / "s").exists()
 
 
 # -- interruption and resume ---------------------------------------------------------------------
+# The CLI with a hook around master.sweep._execute (the generator run_sweep takes its results
+# from): when the (N+1)-th result comes, N rows are in the journal and the CSV, and the
+# process kills itself and its pool workers (its own process group) with SIGKILL: no
+# ``finally``, no summary, runs still under way in the workers.  No clock decides when.
+KILL_AFTER = """
+import os, signal, sys
+import master.sweep as sweep
+n_rows, execute = int(sys.argv[1]), sweep._execute
+def cut(*args, **kw):
+    for k, item in enumerate(execute(*args, **kw)):
+        if k == n_rows:
+            os.killpg(os.getpgrp(), signal.SIGKILL)
+        yield item
+sweep._execute = cut
+from master.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+N_CUT = 5
+
+
+def journal_lines(path):
+    return Path(path).read_bytes().splitlines(keepends=True)
+
+
 def test_killed_sweep_resumes_to_the_uninterrupted_csv(tmp_path):
-    # the uninterrupted sweep, in this process
+    # the uninterrupted sweep, in this process; its rows are the solver's (run directly)
     spec = build_spec(preset="paper-rough", alphas=parse_alpha("0.1:0.8:0.1"), treatments=["no-impact", "ignore"],
                       solver="monolithic", steps=STEPS)
     assert run_sweep(spec, tmp_path / "ref", executor="inline", progress=False)["status"] == "complete"
     header, ref_rows = csv_rows(tmp_path / "ref" / "sweep.csv")
     assert header == ",".join(CSV_FIELDS) and len(ref_rows) == N_RUNS
-    assert any('[[' in r for r in ref_rows)              # separations are in it
+    _, ref = read_journal(tmp_path / "ref" / "sweep.jsonl")
+    assert list(ref) == spec.keys() and len(ref) == N_RUNS
+    for treatment, alpha in (("no-impact", 0.1), ("no-impact", 0.8), ("ignore", 0.7)):
+        row, direct = ref[treatment, alpha], solve(paper_scenario(alpha, rough=True, recontact=treatment, steps=STEPS))
+        assert (row["Dd"], row["Dm"], row["min_contact_force_ratio"]) == (direct.Dd, direct.Dm,
+                                                                          direct.min_contact_force_ratio)
+        assert row["separations"] == [[x["xi_start"], x["xi_end"]] for x in direct.separations]
+    # separations in it: no-impact at alpha 0.7 and 0.8 (ignore lets p_c go negative instead)
+    assert [k for k, row in ref.items() if row["separations"]] == [("no-impact", 0.7), ("no-impact", 0.8)]
 
     out = tmp_path / "cut"
-    proc = subprocess.Popen([sys.executable, "-m", "master", *SWEEP_ARGS, "--out", str(out)], cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    csv_path, seen = out / "sweep.csv", 0
-    deadline = time.monotonic() + 60
+    proc = subprocess.Popen([sys.executable, "-c", KILL_AFTER, str(N_CUT), *SWEEP_ARGS, "--out", str(out)],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if csv_path.exists():
-                seen = len(csv_path.read_text().splitlines()) - 1
-                if seen >= 3:
-                    break
-            time.sleep(0.01)
+        proc.wait(timeout=300)                 # a safety net only: the kill comes after N_CUT rows
     finally:
-        os.killpg(proc.pid, signal.SIGKILL)          # the CLI and its workers (own session)
-        proc.wait()
-    assert proc.returncode == -signal.SIGKILL, "the sweep ended before it was killed"
-    header, cut_rows = csv_rows(csv_path)
-    assert header == ",".join(CSV_FIELDS) and 3 <= len(cut_rows) < N_RUNS
-    assert set(cut_rows) <= set(ref_rows)                 # complete rows only, all right
-    _, journal_rows = read_journal(out / "sweep.jsonl")
-    assert len(journal_rows) >= len(cut_rows)
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the sweep was not killed"
+    # exactly N_CUT complete rows: in the journal, in the CSV (as in the reference), no summary
+    cut_journal = journal_lines(out / "sweep.jsonl")
+    assert len(cut_journal) == 1 + N_CUT and cut_journal[-1].endswith(b"\n")
+    _, cut = read_journal(out / "sweep.jsonl")
+    assert len(cut) == N_CUT
+    for key, row in cut.items():
+        assert deterministic(row) == deterministic(ref[key]), key
+    header, cut_rows = csv_rows(out / "sweep.csv")
+    assert header == ",".join(CSV_FIELDS)
+    assert cut_rows == [line for key, line in zip(spec.keys(), ref_rows) if key in cut]
+    assert json.loads((out / "sweep.json").read_text())["status"] == "running"   # killed: never updated
     with open(out / "sweep.jsonl", "ab") as fh:             # as if killed in mid-write
         fh.write(b'{"row":{"alpha":0.8,"recontact":"ignore","Dd":1.6')
 
     res = cli([*SWEEP_ARGS, "--out", str(out), "--resume", "--json"])
     assert res.returncode == 0, res.stderr
     assert (out / "sweep.csv").read_text() == (tmp_path / "ref" / "sweep.csv").read_text()
-    lines = [json.loads(line) for line in (out / "sweep.jsonl").read_text().splitlines()]
-    runs = [(x["row"]["recontact"], x["row"]["alpha"]) for x in lines if "row" in x]
-    assert len(runs) == N_RUNS == len(set(runs))            # none lost, none run twice
+    lines = journal_lines(out / "sweep.jsonl")
+    assert lines[:1 + N_CUT] == cut_journal                 # appended to, the torn line cut off
+    runs = [json.loads(line)["row"] for line in lines[1:]]
+    assert len(runs) == N_RUNS                              # the N_CUT rows, then the others once each
+    assert sorted((r["recontact"], r["alpha"]) for r in runs) == sorted(spec.keys())
+    assert {(r["recontact"], r["alpha"]) for r in runs[N_CUT:]} == set(spec.keys()) - set(cut)
+    for r in runs:
+        assert deterministic(r) == deterministic(ref[r["recontact"], r["alpha"]])
     summary = json.loads(res.stdout)
-    assert summary["status"] == "complete" and summary["n_done"] == N_RUNS
+    assert summary["status"] == "complete" and summary["n_done"] == N_RUNS and summary["failed"] == []
+    assert [deterministic(r) for r in summary["rows"]] == [deterministic(ref[k]) for k in spec.keys()]
     assert json.loads((out / "sweep.json").read_text())["status"] == "complete"
 
 
@@ -147,8 +188,14 @@ def test_dask_cluster_gives_the_process_pool_numbers(tmp_path):
         assert p["status"] == d["status"] == "complete"
         assert [deterministic(r) for r in d["rows"]] == [deterministic(r) for r in p["rows"]]
         assert (tmp_path / f"dask{i}" / "sweep.csv").read_text() == (tmp_path / f"pool{i}" / "sweep.csv").read_text()
-    assert all(r["worker"] != f"{os.uname().nodename}:{os.getpid()}" for r in dask[1]["rows"])  # on the workers
-    assert any(r["n_separations"] for r in dask[0]["rows"]) and all(r["coupling"] for r in dask[1]["rows"])
+    here = f"{os.uname().nodename}:{os.getpid()}"
+    assert len(dask[1]["rows"]) == 2 and here not in {r["worker"] for r in dask[1]["rows"]}   # on the workers
+    # the separation path is in it: no-impact at alpha 0.62 and 0.7 separate (ignore never records one)
+    assert [(r["recontact"], r["alpha"]) for r in dask[0]["rows"] if r["n_separations"]] == [
+        ("no-impact", 0.62), ("no-impact", 0.7)]
+    # the co-simulation's coupling statistics too (iterations and residuals are deterministic)
+    assert [r["coupling"] for r in dask[1]["rows"]] == [r["coupling"] for r in pool[1]["rows"]]
+    assert all(r["coupling"]["macro_steps"] >= STEPS for r in dask[1]["rows"])
 
 
 # -- reuse of the FMU instances -------------------------------------------------------------------------
@@ -187,21 +234,24 @@ def test_reconfigure_keeps_the_instances_and_refuses_another_fleet():
         with pytest.raises(ParameterError, match="plastic"):
             system.reconfigure(other.with_(recontact="plastic"))
     assert second.Dd == solve_cosim(other).Dd
-    assert first.Dd == pytest.approx(solve(sc).Dd, rel=1e-9)
+    # the co-simulation against the monolithic solver: measured 4.7e-13 (coupling tolerance 1e-10)
+    assert first.Dd == pytest.approx(solve(sc).Dd, rel=3e-11)
 
 
 # -- scenario files ------------------------------------------------------------------------------------
 def test_scenario_file_alpha_is_the_presets_speed_ratio(tmp_path):
-    pytest.importorskip("master.scenario_file")
     path = ROOT / "examples" / "paper_rough.toml"
-    if not path.exists():
-        pytest.skip("examples/paper_rough.toml is missing")
     spec = build_spec(path=path, alphas=(0.3, 0.62), treatments=["no-impact"], solver="monolithic")
     rows = run_sweep(spec, None, executor="inline", progress=False)["rows"]
+    assert [(r["recontact"], r["alpha"]) for r in rows] == [("no-impact", 0.3), ("no-impact", 0.62)]
     for row in rows:
+        # the sweep's omega_1 is the DSM's, the preset's the closed form: a few ulps apart, so
+        # the speeds too (measured 6e-15 on D_d, D_m)
         ref = solve(paper_scenario(row["alpha"], rough=True, recontact="no-impact"))
-        assert row["Dd"] == pytest.approx(ref.Dd, rel=1e-9) and row["Dm"] == pytest.approx(ref.Dm, rel=1e-9)
-        assert row["n_separations"] == len(ref.separations)
+        assert row["Dd"] == pytest.approx(ref.Dd, rel=1e-13) and row["Dm"] == pytest.approx(ref.Dm, rel=1e-13)
+        assert row["n_separations"] == len(ref.separations) == (0 if row["alpha"] == 0.3 else 4)
+        np.testing.assert_allclose(row["separations"], [[x["xi_start"], x["xi_end"]] for x in ref.separations],
+                                   rtol=1e-13, atol=0)
 
 
 def test_a_run_the_solver_stops_is_a_row_with_its_error(tmp_path):

@@ -1,0 +1,228 @@
+"""The example scenario files (examples/*.toml), each run as ``vbi-cosim run FILE --json --csv``,
+against values the code under test does not compute:
+
+* the paper's files against the presets (master.scenario.preset) run directly;
+* the multi-span files' static maxima against influence lines from Clapeyron's three-moment
+  equation (below), for axle loads, offsets and speed read from the TOML text with tomllib
+  (not through master.scenario_file);
+* their dynamic response against the other solver (co-simulation against monolithic), and
+  against the crawl-speed limit D_d -> 1 (a load crossing at walking pace is static).
+"""
+import contextlib
+import io
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from master.cli import main
+from master.cosim import solve_cosim
+from master.monolithic import solve
+from master.scenario import preset
+from master.scenario_file import load_scenario
+from vbi_vehicle.kinematics import SpeedLaw
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:   # pragma: no cover - Python 3.10, as master.scenario_file
+    import tomli as tomllib
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+MULTI_SPAN = ["highway_3span_iso_c.toml", "railway_10_vehicle_train.toml"]
+G = 9.81        # the examples give no g: the documented default (master/scenario_file.py)
+
+
+# -- the reference: a continuous beam by the three-moment equation ---------------------------------
+def three_moment(spans, EI, x_eval, x_load):
+    """Influence lines of a continuous beam on rigid supports, pinned at both outer ends:
+    w[i, j] (m, upward) and M[i, j] (N m, sagging) at x_eval[i] for a unit downward load at
+    x_load[j], from Clapeyron's equation for the support moments M_1 .. M_{n-1}:
+
+        f_{s-1} M_{s-1} + 2 (f_{s-1} + f_s) M_s + f_s M_{s+1} = -a (l^2 - a^2) / (l EI)   (load in span s-1)
+                                                               -b (l^2 - b^2) / (l EI)   (load in span s)
+    with f = l / EI, a and b the load's distance from the far support; then each span is a
+    simple span under its loads and its two end moments."""
+    spans = np.asarray(spans, float)
+    EI = np.broadcast_to(np.asarray(EI, float), spans.shape)
+    nodes = np.concatenate([[0.0], np.cumsum(spans)])
+    n, f = len(spans), spans / EI
+    A = np.zeros((n - 1, n - 1))
+    for r in range(n - 1):
+        A[r, r] = 2 * (f[r] + f[r + 1])
+        if r > 0:
+            A[r, r - 1] = f[r]
+        if r < n - 2:
+            A[r, r + 1] = f[r + 1]
+    x_eval, x_load = np.atleast_1d(np.asarray(x_eval, float)), np.atleast_1d(np.asarray(x_load, float))
+    W, M = np.zeros((x_eval.size, x_load.size)), np.zeros((x_eval.size, x_load.size))
+    span_of = lambda x: min(int(np.searchsorted(nodes, x, side="right")) - 1, n - 1)   # noqa: E731
+    for j, xl in enumerate(x_load):
+        s = span_of(xl)
+        l, E = spans[s], EI[s]
+        a = xl - nodes[s]
+        b = l - a
+        rhs = np.zeros(n - 1)
+        if s >= 1:              # support s is the left end of span s: b from the far end
+            rhs[s - 1] -= b * (l**2 - b**2) / (l * E)
+        if s <= n - 2:          # support s + 1 is its right end: a from the far end
+            rhs[s] -= a * (l**2 - a**2) / (l * E)
+        m = np.zeros(n + 1)
+        if n > 1:
+            m[1:n] = np.linalg.solve(A, rhs)
+        for i, xe in enumerate(x_eval):
+            k = span_of(xe)
+            lk, Ek, x = spans[k], EI[k], xe - nodes[k]
+            MA, MB = m[k], m[k + 1]
+            M[i, j] = MA * (1 - x / lk) + MB * x / lk
+            # EI w'' = M with w(0) = w(l) = 0 for the end moments
+            W[i, j] = (MA * (x**2 / 2 - x**3 / (6 * lk) - lk * x / 3) + MB * (x**3 / (6 * lk) - lk * x / 6)) / Ek
+            if k == s:          # the load's own span: a simply supported span under the unit load
+                if x <= a:
+                    M[i, j] += b * x / lk
+                    W[i, j] -= b * x * (lk**2 - b**2 - x**2) / (6 * Ek * lk)
+                else:
+                    M[i, j] += a * (lk - x) / lk
+                    W[i, j] -= a * (lk - x) * (lk**2 - a**2 - (lk - x)**2) / (6 * Ek * lk)
+    return W, M
+
+
+def from_toml(name):
+    """What the file says, read with tomllib only: spans, EI, monitors, axle loads, offsets, v."""
+    doc = tomllib.loads((EXAMPLES / name).read_text())
+    bridge, convoy, speed = doc["bridge"], doc["convoy"], doc["speed"]
+    spans = list(bridge["spans"])
+    assert bridge.get("ends", "pinned") in ("pinned", ["pinned", "pinned"])
+    assert bridge.get("left", "pinned") == bridge.get("right", "pinned") == "pinned"
+    EI = bridge["EI"] if isinstance(bridge["EI"], list) else [bridge["EI"]] * len(spans)
+    nodes = np.concatenate([[0.0], np.cumsum(spans)])
+    monitors = bridge.get("monitors", list(0.5 * (nodes[:-1] + nodes[1:])))
+    car = convoy["vehicle"]
+    mass = car["mass"] if "mass" in car else car["M1"] + car["M2"]
+    offsets = [convoy.get("offset", 0.0) + s * convoy["spacing"] for s in range(convoy["n"])]
+    assert speed.get("a", 0.0) == 0.0 and set(speed) <= {"v0_kmh", "a"}
+    return dict(doc=doc, spans=spans, EI=EI, length=float(nodes[-1]), monitors=np.array(monitors, float),
+                weights=np.full(len(offsets), mass * doc.get("g", G)), offsets=np.array(offsets),
+                v=speed["v0_kmh"] / 3.6)
+
+
+def static_maxima(ref, times):
+    """Max over ``times`` (and the instants an axle stands on a monitor) of the static
+    downward deflection and sagging moment at the monitors, for all axles on the bridge."""
+    v, offsets, L = ref["v"], ref["offsets"], ref["length"]
+    at_monitor = (ref["monitors"][:, None] + offsets[None, :]).ravel() / v
+    t = np.unique(np.concatenate([times, at_monitor]))
+    x = v * t[:, None] - offsets[None, :]                       # (K, N) axle positions
+    loads = (ref["weights"][None, :] * ((x >= 0) & (x <= L))).ravel()
+    W, M = three_moment(ref["spans"], ref["EI"], ref["monitors"], np.clip(x, 0, L).ravel())
+    shape = (len(ref["monitors"]), *x.shape)
+    return (-(W * loads).reshape(shape).sum(-1)).max(1), (M * loads).reshape(shape).sum(-1).max(1)
+
+
+# -- the examples, each run once through the CLI ----------------------------------------------------
+@pytest.fixture(scope="module")
+def example_runs(tmp_path_factory):
+    cache, folder = {}, tmp_path_factory.mktemp("examples")
+
+    def run(name):
+        if name not in cache:
+            csv_path = folder / f"{name}.csv"
+            out = io.StringIO()
+            with contextlib.redirect_stdout(out):
+                code = main(["run", str(EXAMPLES / name), "--json", "--csv", str(csv_path)])
+            assert code == 0, name
+            header = csv_path.read_text().split("\n", 1)[0].split(",")
+            table = np.loadtxt(csv_path, delimiter=",", skiprows=1, ndmin=2)   # repr floats: exact
+            cols = {h: table[:, i] for i, h in enumerate(header)}
+            n_mon = sum(h.startswith("w_") for h in header)
+            hist = dict(t=cols["t"], w=np.array([cols[f"w_{i}"] for i in range(n_mon)]))
+            cache[name] = json.loads(out.getvalue()), hist
+        return cache[name]
+    return run
+
+
+@pytest.mark.parametrize("name", ["paper_smooth.toml", "paper_rough.toml"])
+def test_paper_files_give_the_presets_numbers(example_runs, name):
+    """The file through the CLI against ``preset(name, alpha)`` through solve_cosim directly:
+    the same crossing, so the same numbers (measured: bit for bit; 1e-12 allows for a
+    different order of the same floating-point operations)."""
+    doc = tomllib.loads((EXAMPLES / name).read_text())
+    data, _ = example_runs(name)
+    assert data["solver"] == doc["solver"]["solver"] == "cosim"
+    ref = solve_cosim(preset(doc["name"], alpha=doc["speed"]["alpha"])).summary()
+    for key in ("Dd", "Dm", "min_contact_force_ratio"):
+        assert data[key] == pytest.approx(ref[key], rel=1e-12, abs=0), key
+    for key in ("Dd_points", "Dm_points", "static_deflection", "static_moment"):
+        np.testing.assert_allclose(data[key], ref[key], rtol=1e-12, atol=0, err_msg=key)
+    # no separation at alpha = 0.5 on the smooth deck; at 0.64 on the rough one (above the
+    # paper's alpha ~ 0.59, NOTES.md section 1) the wheel leaves the deck four times and
+    # comes back three times in this model: the comparisons below are not empty
+    assert (len(data["separations"]), len(data["impacts"])) == ((0, 0) if "smooth" in name else (4, 3))
+    assert len(data["separations"]) == len(ref["separations"]) and len(data["impacts"]) == len(ref["impacts"])
+    for got, want in zip(data["separations"], ref["separations"]):
+        for key in ("t_start", "t_end", "x_start", "x_end", "xi_start", "xi_end"):
+            assert got[key] == pytest.approx(want[key], rel=1e-12, abs=1e-15), key
+        assert got["xi_start"] == pytest.approx(got["x_start"] / doc["bridge"]["spans"][0], rel=1e-14)
+    for got, want in zip(data["impacts"], ref["impacts"]):
+        assert got["t"] == pytest.approx(want["t"], rel=1e-12) and got["xi"] == pytest.approx(want["xi"], rel=1e-12)
+
+
+@pytest.mark.parametrize("name", MULTI_SPAN)
+def test_multi_span_static_maxima_are_the_three_moment_equations(example_runs, name):
+    """static_deflection / static_moment of the run against the three-moment equation for
+    the file's axle loads, sampled at the run's own times (t from its CSV) and at the
+    instants an axle stands on a monitor; and D_d at each monitor is the CSV's largest
+    downward deflection over that static maximum.  Measured: 4e-16; tolerance 1e-14."""
+    ref = from_toml(name)
+    data, hist = example_runs(name)
+    assert data["solver"] == ref["doc"]["solver"]["solver"]
+    np.testing.assert_array_equal(data["monitors"], ref["monitors"])
+    crossing = (ref["length"] + ref["offsets"].max()) / ref["v"]      # first entry at t = 0, last exit
+    assert data["crossing_time"] == pytest.approx(crossing, rel=1e-14)
+    t, w = hist["t"], hist["w"]
+    on = t <= crossing * (1 + 1e-12)
+    assert on.sum() >= ref["doc"]["solver"].get("steps", 0) and t[on][-1] == pytest.approx(crossing, rel=1e-12)
+    sw, sM = static_maxima(ref, t[on])
+    np.testing.assert_allclose(data["static_deflection"], sw, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(data["static_moment"], sM, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(np.array(data["Dd_points"]) * sw, (-w[:, on]).max(axis=1), rtol=1e-14, atol=0)
+    assert data["Dd"] == max(data["Dd_points"]) and data["Dm"] == max(data["Dm_points"])
+
+
+@pytest.mark.parametrize("name", MULTI_SPAN)
+def test_multi_span_cosim_equals_monolithic(example_runs, name):
+    """The file's solver (through the CLI) against the other one on the same scenario.  The
+    implicit coupling converges the contact forces to coupling_tol of the axle load (the
+    file's 1e-9 highway, the default 1e-10 railway), so the responses agree to that order:
+    measured <= 2.4e-10 (highway) and <= 1.0e-11 (railway) relative; tolerance coupling_tol."""
+    tol = tomllib.loads((EXAMPLES / name).read_text())["solver"].get("coupling_tol", 1e-10)
+    data, _ = example_runs(name)
+    scenario, options = load_scenario(EXAMPLES / name)
+    other = (solve(scenario) if options["solver"] == "cosim" else solve_cosim(scenario)).summary()
+    for key in ("Dd", "Dm", "min_contact_force_ratio"):
+        assert data[key] == pytest.approx(other[key], rel=tol, abs=0), key
+    for key in ("Dd_points", "Dm_points"):
+        np.testing.assert_allclose(data[key], other[key], rtol=tol, atol=0, err_msg=key)
+    assert len(data["separations"]) == len(other["separations"]) == 0   # tyres / wheels stay on
+
+
+# crawl speed (m/s), and tolerances on |D_d - 1| (the modal truncation of the deflection with
+# the file's 12 / 10 modes: measured 2.5e-3, 1.0e-3) and on 1 - min p_c/W (measured 4.2e-3,
+# 3.7e-4); time steps of 0.1 s (the railway's Wilson-theta run diverges with 0.22 s)
+CRAWL = {"highway_3span_iso_c.toml": (1.0, 5e-3, 1e-2),
+         "railway_10_vehicle_train.toml": (2.0, 2e-3, 1e-3)}
+
+
+@pytest.mark.parametrize("name", MULTI_SPAN)
+def test_multi_span_crawl_speed_limit(name):
+    """At walking pace the dynamic response is the static one: D_d -> 1 at every monitor and
+    the contact force -> the axle load (the file's bridge, vehicles and roughness; alpha =
+    0.006 highway, 0.007 railway)."""
+    v, tol_d, tol_pc = CRAWL[name]
+    scenario, _ = load_scenario(EXAMPLES / name)
+    scenario = scenario.with_(speed=SpeedLaw(v))
+    crawl = solve(scenario.with_(steps=math.ceil(scenario.crossing_time / 0.1)))
+    np.testing.assert_allclose(crawl.Dd_points, 1.0, rtol=0, atol=tol_d)
+    assert 0.0 <= 1.0 - crawl.min_contact_force_ratio < tol_pc and not crawl.separations
