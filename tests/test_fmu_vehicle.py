@@ -413,14 +413,32 @@ def test_compliant_contact_reproduces_the_monolithic_vehicle_through_separation(
     assert fmu.errors() == []
 
 
-def test_substeps_converge_to_the_same_motion(make):
-    results = []
-    for substeps in (1, 4):
-        fmu = make(dict(PARAMS, substeps=substeps), u=0.0, ud=4e-2, udd=0.0, name=f"s{substeps}")
-        out = run(fmu, 0.0, 50, 2e-3)
-        results.append(np.array([o[0][4] for o in out]))
-    assert not np.array_equal(results[0], results[1])
-    assert np.max(np.abs(results[0] - results[1])) < 1e-2 * np.max(np.abs(results[1]))
+@pytest.mark.parametrize("contact, mode", [("rigid", 1), ("rigid", 3), ("compliant", 1)])
+def test_substeps_equal_smaller_communication_steps(make, contact, mode):
+    """substeps = 4 over a step of 4 h is, to rounding, 4 steps of h fed with the inputs
+    interpolated linearly between the step's start and end values (the FMU's documented
+    input timing): in contact, in an impact phase (P ramped) and on a tyre."""
+    h, n = 1e-3, 4
+    params = dict(PARAMS, contact=contact)
+    whole = make(dict(params, substeps=n), u=0.0, ud=4e-2, udd=0.0, mode=mode, name="whole")
+    parts = make(params, u=0.0, ud=4e-2, udd=0.0, mode=mode, name="parts")
+
+    def inputs(t):
+        u, ud, udd = surface(t)
+        return dict(u=u, ud=ud, udd=udd, mode=mode, P=(3e5 + 2e8 * t if mode == 3 else 0.0))
+
+    start = inputs(0.0)
+    start.update(u=0.0, ud=4e-2, udd=0.0, P=0.0)   # the values set in initialisation
+    for k in range(1, 6):
+        end = inputs(k * n * h)
+        whole.step(n * h, **end)
+        for i in range(1, n + 1):
+            s = i / n
+            parts.step(h, **{key: (end[key] if key == "mode" else start[key] + s * (end[key] - start[key]))
+                             for key in end})
+        got, want = np.array(whole.get(*OUTPUTS)), np.array(parts.get(*OUTPUTS))
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+        start = end
 
 
 # -- the error contract --------------------------------------------------------------------------

@@ -342,3 +342,21 @@ def test_plastic_recontact_moves_wheel_with_deck_and_balances_momentum(runs):
         assert lost == pytest.approx(loss, rel=1e-7, abs=1e-9 * mu * imp["approach_velocity"] ** 2)
         assert imp["impulse"] == pytest.approx(J, rel=1e-9)
         assert imp["energy_loss"] == pytest.approx(lost, rel=1e-7, abs=1e-9 * mu * imp["approach_velocity"] ** 2)
+
+
+@pytest.mark.parametrize("y1, u", [(2e-3, 2.05e-3), (2e-3, 1.9e-3), (-2e-3, -2.05e-3), (-2e-3, -1.8e-3),
+                                   (-4e-6, 3e-6), (-4e-6, 3e-5), (3e-6, -4e-6), (1e-3, -1e-3), (0.0, 0.0)])
+@pytest.mark.parametrize("y1d, ud", [(-0.10, -0.102), (-0.1, 0.05), (0.2, 0.1)])
+def test_solver_constraints_agree_with_eqs_67_to_73_in_every_sign_case(y1, u, y1d, ud):
+    """The matching's compatibility() against this file's eqs. 67-73 over every sign case of
+    y1 and u (same signs above and below, the wheel below the deck with opposite signs, the
+    wheel above it with opposite signs — never compatible) and of the velocities: each
+    constraint is met (>= 0) exactly where the written equation holds."""
+    from master.impact import ImpactOutcome, compatibility
+
+    p_c0, p_c = 5.0e5, 5.1e5
+    mine = {name: ok for name, ok, _ in compatibility_67_73(y1, u, y1d, ud, p_c0, p_c, PAPER_EPS)}
+    theirs = compatibility(ImpactOutcome(y1, y1d, u, ud, p_c), p_c0, ImpactSettings(), 0.1, 1e6)
+    assert set(theirs) == set(mine)
+    for name, ok in mine.items():
+        assert (theirs[name] >= 0.0) is ok, (name, theirs[name])

@@ -91,6 +91,29 @@ def test_zero_step_is_the_limit_of_vanishing_steps(stepper):
         assert abs(ah[0] - a0[0]) < 1e3 * h * abs(a0[0]) and abs(vh[0] - v0[0]) < 1e3 * h
 
 
+@pytest.mark.parametrize("stepper", [Stepper.wilson(1.4), Stepper.newmark()], ids=["wilson", "newmark"])
+def test_the_equation_of_motion_holds_at_the_collocation_time(stepper):
+    """The defining property of one step, written out here: with tau = theta h, the
+    acceleration a_tau = a + theta (a1 - a) and the Newmark expansions of x and v to t + tau
+    from (x, v, a) satisfy M a_tau + C v_tau + K x_tau = f_tau (for Newmark, tau = h and it is
+    the equation at the step's end), dense 2-DOF matrices and all."""
+    m = np.array([[2.0, 0.3], [0.3, 1.0]])
+    c = np.array([[0.4, -0.1], [-0.1, 0.2]])
+    k = np.array([[50.0, -20.0], [-20.0, 30.0]])
+    x, v, a, f = np.array([0.1, -0.2]), np.array([0.3, 0.5]), np.array([1.0, -2.0]), np.array([4.0, -1.0])
+    h = 0.05
+    x1, v1, a1 = stepper.step(h, m, c, k, x, v, a, f)
+    th, b, g = stepper.theta, stepper.beta, stepper.gamma
+    tau = th * h
+    a_tau = a + th * (a1 - a)
+    x_tau = x + tau * v + tau**2 * ((0.5 - b) * a + b * a_tau)
+    v_tau = v + tau * ((1.0 - g) * a + g * a_tau)
+    np.testing.assert_allclose(m @ a_tau + c @ v_tau + k @ x_tau, f, rtol=1e-13, atol=1e-13)
+    # and the end state is the Newmark expansion over h with a1
+    np.testing.assert_allclose(x1, x + h * v + h**2 * ((0.5 - b) * a + b * a1), rtol=1e-14)
+    np.testing.assert_allclose(v1, v + h * ((1.0 - g) * a + g * a1), rtol=1e-14)
+
+
 def test_bad_parameters_named():
     with pytest.raises(ValueError, match="theta"):
         Stepper.wilson(0.5)

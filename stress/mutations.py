@@ -1,0 +1,318 @@
+"""The curated mutations of stress/mutate.py: one-line changes to the physics and the coupling.
+
+Each entry changes ONE line of one file (paths relative to the repository; for the kernels
+shared by both FMUs name the real file under fmus/bridge/vbi_bridge, not the link under
+fmus/vehicle/vbi_vehicle).  ``original`` must occur exactly once in that file: mutate.py
+refuses to run (and ``--list`` shows NOT FOUND / NOT UNIQUE) when the code has moved, so an
+entry is updated by copying the new text of the line here, never silently skipped.
+``tests`` are pytest files or node ids ("file::test" matches every parametrisation of the
+test); a listed file that does not exist (yet) is left out with a warning.  Keep them
+small: the whole list should run in 30-60 min on 2 cores.
+
+Fields: id (unique, stable), file, original (exact text, one line, unique in the file),
+replacement, kind (the audit's category), why (one line: what the change means
+physically), tests.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Mutation:
+    id: str
+    file: str
+    original: str
+    replacement: str
+    kind: str
+    why: str
+    tests: tuple
+
+
+# test groups: edit here when tests move between files
+MONO = "tests/test_monolithic.py"
+IMPACT = "tests/test_impact_checks.py"
+REFS = "tests/test_references.py"
+COSIM = "tests/test_cosim.py"
+FMU_B = "tests/test_fmu_bridge.py"
+FMU_V = "tests/test_fmu_vehicle.py"
+STEPPERS = "tests/test_steppers.py"
+EVENTS = "tests/test_events.py"
+VEHICLE = "tests/test_vehicle.py"
+TYRE = "tests/test_tyre.py"
+MODES = "tests/test_beam_modes.py"
+STATIC = "tests/test_static.py"
+ROUGH = "tests/test_roughness.py"
+
+BRIDGE = "fmus/bridge/vbi_bridge/bridge.py"
+STEPPER = "fmus/bridge/vbi_bridge/steppers.py"      # vbi_vehicle/steppers.py links here
+VEH = "fmus/vehicle/vbi_vehicle/vehicle.py"
+TYRE_PY = "fmus/vehicle/vbi_vehicle/tyre.py"
+
+MUTATIONS = (
+    # ---- the ones that once survived the suite (audit) ----------------------------------
+    Mutation("results-static-M-x1.02", "master/results.py",
+             "static_M = (il_M * loads).reshape(len(monitors), *x.shape).sum(-1)",
+             "static_M = 1.02 * (il_M * loads).reshape(len(monitors), *x.shape).sum(-1)",
+             "factor", "the static moment reference of D_m 2 % high: every D_m 2 % low",
+             (REFS, MONO, STATIC)),
+    Mutation("bridge-monitor-EI-span1", BRIDGE,
+             "EI = np.asarray(self.modes.beam.EI)[self.modes.beam.locate(np.asarray(monitors))[0]]",
+             "EI = np.asarray(self.modes.beam.EI)[0 * self.modes.beam.locate(np.asarray(monitors))[0]]",
+             "index", "monitor moments EI w'' use span 1's EI on every span (wrong on unequal sections)",
+             (REFS, MONO, STATIC, f"{COSIM}::test_three_span_three_vehicles_agree")),
+    Mutation("bridge-damping-x1.2", BRIDGE,
+             "c = 2.0 * zeta * self.modes.omega * self.modes.mass",
+             "c = 2.4 * zeta * self.modes.omega * self.modes.mass",
+             "factor", "modal damping coefficient 20 % too high (2.4 zeta omega m instead of 2 zeta omega m)",
+             (REFS, MONO, FMU_B)),
+    Mutation("impact-eq73-tol-x10", "master/impact.py",
+             'c["eq73"] = (s.eps6 * abs(p_c0) - abs(p_c0 - o.p_c)) / f_ref',
+             'c["eq73"] = (10 * s.eps6 * abs(p_c0) - abs(p_c0 - o.p_c)) / f_ref',
+             "tolerance", "eq. 73 (contact force continuity after the pulse) accepted 10x looser",
+             (IMPACT, MONO)),
+    Mutation("monolithic-recontact-gap-10um", "master/monolithic.py",
+             "(lambda hh, s=s: sysm.advance(state, hh).gap[s])",
+             "(lambda hh, s=s: sysm.advance(state, hh).gap[s] - 1e-5)",
+             "tolerance", "re-contact located where the wheel is still 10 um above the deck",
+             (IMPACT, MONO, f"{COSIM}::test_event_location_through_the_fmus")),
+    Mutation("cosim-jacobi-is-gauss-seidel", "master/cosim.py",
+             'seen = np.vstack([state.u, state.ud, state.udd]) * on if self.scheme == "jacobi" else deck',
+             "seen = deck",
+             "coupling", "the Jacobi scheme passes this step's deck to the vehicles (Gauss-Seidel)",
+             (COSIM,)),
+
+    # ---- steppers (shared by the bridge and the vehicle FMU) ----------------------------
+    Mutation("stepper-wilson-gamma-0.6", STEPPER,
+             'return cls("wilson", 1.0 / 6.0, 0.5, float(theta))',
+             'return cls("wilson", 1.0 / 6.0, 0.6, float(theta))',
+             "factor", "Wilson-theta with gamma = 0.6: numerically damped, first order",
+             (STEPPERS, VEHICLE, MONO)),
+    Mutation("stepper-newmark-beta-0.3", STEPPER,
+             'return cls("newmark", 0.25, 0.5, 1.0)',
+             'return cls("newmark", 0.3, 0.5, 1.0)',
+             "factor", "Newmark beta 0.3 instead of the trapezoidal 1/4 (still 2nd order, not energy-exact)",
+             (STEPPERS, MONO, REFS)),
+    Mutation("stepper-a1-times-theta", STEPPER,
+             "a1 = a + (a_tau - a) / self.theta",
+             "a1 = a + (a_tau - a) * self.theta",
+             "factor", "Wilson's interpolation back from t + theta h multiplies by theta instead of dividing",
+             (STEPPERS, VEHICLE, TYRE)),
+    Mutation("stepper-collocation-no-extrapolation", STEPPER,
+             "return f0 + self.theta * (f1 - f0)",
+             "return f0 + (f1 - f0)",
+             "coupling", "interface loads taken at t + h instead of extrapolated to t + theta h (Wilson)",
+             (STEPPERS, TYRE, FMU_V, MONO)),
+    Mutation("stepper-x-predictor-sign", STEPPER,
+             "x_pred = x + tau * v + (0.5 - self.beta) * tau * tau * a",
+             "x_pred = x + tau * v + (0.5 + self.beta) * tau * tau * a",
+             "sign", "displacement predictor with +beta: the step no longer solves the equation of motion",
+             (STEPPERS,)),
+
+    # ---- vehicle ---------------------------------------------------------------------
+    Mutation("vehicle-contact-force-body-sign", VEH,
+             "return (M1 + M2) * g + M1 * y1dd + M2 * y2dd",
+             "return (M1 + M2) * g + M1 * y1dd - M2 * y2dd",
+             "sign", "eq. 1 with the body's inertia subtracted: the contact force misses M2 y2''",
+             (VEHICLE, FMU_V)),
+    Mutation("vehicle-flight-preload-M1-only", VEH,
+             "f[..., 0] = np.reshape(-fleet.weight(g), (-1,) + (1,) * (f.ndim - 2)) + P_tau",
+             "f[..., 0] = np.reshape(-fleet.M1 * g, (-1,) + (1,) * (f.ndim - 2)) + P_tau",
+             "factor", "free flight with only the wheel's weight as preload (gravity on M2 lost)",
+             (VEHICLE, FMU_V)),
+    Mutation("vehicle-wheel-force-sign", VEH,
+             "f[..., 0] = np.reshape(-fleet.weight(g), (-1,) + (1,) * (f.ndim - 2)) + P_tau",
+             "f[..., 0] = np.reshape(-fleet.weight(g), (-1,) + (1,) * (f.ndim - 2)) - P_tau",
+             "sign", "the impact / tyre force pushes the wheel down instead of up",
+             (VEHICLE, TYRE, FMU_V)),
+    Mutation("vehicle-contact-spring-on-rate", VEH,
+             "return stepper.step(h, fleet.M2, fleet.c, fleet.k, y2, y2d, y2dd, c * ud_tau + k * u_tau)",
+             "return stepper.step(h, fleet.M2, fleet.c, fleet.k, y2, y2d, y2dd, c * ud_tau - k * u_tau)",
+             "sign", "eq. 34: the suspension spring pulls the body away from the wheel",
+             (VEHICLE, TYRE, FMU_V)),
+
+    # ---- tyre ------------------------------------------------------------------------
+    Mutation("tyre-damping-sign", TYRE_PY,
+             "raw = W + k * e + c * ed",
+             "raw = W + k * e - c * ed",
+             "sign", "linear tyre law with the damper force reversed (an active tyre)",
+             (TYRE, FMU_V)),
+    Mutation("tyre-ends-slope-theta", TYRE_PY,
+             "G = _solve_excess_force(tyre, W, u1 - Yb[:, 0], stepper.beta * h * h * s,",
+             "G = _solve_excess_force(tyre, W, u1 - Yb[:, 0], stepper.theta * stepper.beta * h * h * s,",
+             "coupling", "end-state tyre force solved with a theta too much in the wheel's compliance (Wilson)",
+             (TYRE, FMU_V)),
+    # (NEWTON_RTOL 1e-13 -> 1e-4 was dropped: Newton converges quadratically, the force
+    # changed by 2e-15 W, i.e. equivalent in practice)
+    Mutation("tyre-newton-one-iteration", TYRE_PY,
+             "NEWTON_MAX_ITER = 100    # bisection fallback needs ~45 to reach NEWTON_RTOL",
+             "NEWTON_MAX_ITER = 1    # bisection fallback needs ~45 to reach NEWTON_RTOL",
+             "tolerance", "the tyre force from one Newton step only (Hertz: ~1e-6 W off the end-state force)",
+             (TYRE, FMU_V)),
+
+    # ---- modes, beam, static ------------------------------------------------------------
+    Mutation("modes-normalisation-x1.02", "fmus/bridge/vbi_bridge/modes.py",
+             "coef = coef @ T * np.sqrt(half_mass)",
+             "coef = coef @ T * np.sqrt(1.02 * half_mass)",
+             "factor", "mode shapes normalised to 1.02 x half the bridge mass (q, modal outputs scaled)",
+             (MODES, STATIC, REFS)),
+    Mutation("modes-moment-continuity-left-EI", "fmus/bridge/vbi_bridge/modes.py",
+             "ml, mr = EI[r] * sl ** 2, EI[r + 1] * sr ** 2",
+             "ml, mr = EI[r] * sl ** 2, EI[r] * sr ** 2",
+             "index", "EI w'' continuity at inner supports with the left span's EI on both sides",
+             (MODES, STATIC, REFS)),
+    Mutation("beam-dsm-F2-x0.9", "fmus/bridge/vbi_bridge/beam.py",
+             "np.stack([F3 * l, F1 * l2, F4 * l, F2 * l2], -1)], -2) * (EI / l ** 3)[:, None, None]",
+             "np.stack([F3 * l, F1 * l2, F4 * l, 0.9 * F2 * l2], -1)], -2) * (EI / l ** 3)[:, None, None]",
+             "factor", "dynamic stiffness: the far-end rotational term F2 10 % low (wrong frequencies)",
+             (MODES,)),
+    Mutation("static-kink-EI-span1", "fmus/bridge/vbi_bridge/static.py",
+             "F[1, rows, dofs] = EI[:, None] * _hermite_dd(a, l)  # of an imposed curvature delta(x - a)",
+             "F[1, rows, dofs] = EI[:1, None] * _hermite_dd(a, l)  # of an imposed curvature delta(x - a)",
+             "index", "moment influence lines use the first evaluation point's EI for every point",
+             (STATIC, REFS)),
+
+    # ---- roughness -----------------------------------------------------------------------
+    Mutation("rough-harmonic-slope-no-k", "fmus/bridge/vbi_bridge/roughness.py",
+             "return np.asarray(half * (1.0 - c)), np.asarray(half * k * np.sin(k * x)), np.asarray(half * k * k * c)",
+             "return np.asarray(half * (1.0 - c)), np.asarray(half * np.sin(k * x)), np.asarray(half * k * k * c)",
+             "factor", "harmonic roughness slope r' without its factor 2 pi / l (v r' in u' wrong)",
+             (ROUGH, FMU_B)),
+    Mutation("rough-iso-midpoint-band-power", "fmus/bridge/vbi_bridge/roughness.py",
+             "power = self.gd_n0 * ISO8608_N0 ** 2 * (1.0 / edges[:-1] - 1.0 / edges[1:])",
+             "power = self.gd_n0 * (n / ISO8608_N0) ** -2.0 * dn",
+             "factor", "ISO 8608 band power by the midpoint rule (the documented 6 % variance deficit)",
+             (ROUGH,)),
+    Mutation("rough-paper-depth-24EI", "fmus/bridge/vbi_bridge/roughness.py",
+             "return cls(depth=-r_d * weight * span ** 3 / (48.0 * EI), wavelength=span / r_l)",
+             "return cls(depth=-r_d * weight * span ** 3 / (24.0 * EI), wavelength=span / r_l)",
+             "factor", "the paper's roughness depth twice the r_d x static deflection",
+             (ROUGH, MONO)),
+
+    # ---- the bridge kernel ---------------------------------------------------------------
+    Mutation("bridge-surface-coriolis-x1", BRIDGE,
+             "udd = (phi.T @ qdd + 2.0 * v * (phi1.T @ qd) + v * v * (phi2.T @ q) + a * (phi1.T @ q)",
+             "udd = (phi.T @ qdd + 1.0 * v * (phi1.T @ qd) + v * v * (phi2.T @ q) + a * (phi1.T @ q)",
+             "factor", "eq. 4: the 2 v w_xt term of the surface acceleration halved",
+             (MONO, IMPACT, FMU_B)),
+
+    # ---- the coupled step (master.coupled) -----------------------------------------------
+    Mutation("coupled-forces-at-step-end", "master/coupled.py",
+             "x_tau = self.positions(t0 + theta * h)[loaded]",
+             "x_tau = self.positions(t0 + h)[loaded]",
+             "coupling", "the monolithic bridge loads the wheels at t + h, not at the collocation time",
+             (MONO, FMU_B, REFS)),
+    Mutation("coupled-interface-solve-sign", "master/coupled.py",
+             "return np.linalg.solve(np.eye(nC) - dpc, pc0)",
+             "return np.linalg.solve(np.eye(nC) + dpc, pc0)",
+             "sign", "rigid-contact interface F1 = p_c(F1) solved with the sensitivity's sign flipped",
+             (MONO, FMU_V)),
+    Mutation("coupled-plastic-deck-impulse-sign", "master/coupled.py",
+             "return J, wheels, -(phi @ J) / self.bridge.modes.mass",
+             "return J, wheels, (phi @ J) / self.bridge.modes.mass",
+             "sign", "plastic impact pushes the deck up instead of down (momentum not balanced)",
+             (MONO, IMPACT)),
+    Mutation("coupled-plastic-mobility-2m", "master/coupled.py",
+             "mobility = np.diag(1.0 / self.fleet.M1[wheels]) + phi.T @ (phi / self.bridge.modes.mass[:, None])",
+             "mobility = np.diag(1.0 / self.fleet.M1[wheels]) + phi.T @ (phi / (2 * self.bridge.modes.mass[:, None]))",
+             "factor", "the deck's point mobility halved in the plastic impulse (effective mass doubled)",
+             (MONO, IMPACT)),
+
+    # ---- events and impacts -----------------------------------------------------------------
+    Mutation("events-bracket-start-0.1", "master/events.py",
+             "EVENT_START = 1e-9  # the bracket starts this fraction of the step after its beginning",
+             "EVENT_START = 0.1  # the bracket starts this fraction of the step after its beginning",
+             "tolerance", "event search starts a tenth into the step: an earlier event is placed at h/10",
+             (MONO, IMPACT, f"{COSIM}::test_event_location_through_the_fmus")),
+    Mutation("events-one-sample", "master/events.py",
+             "SAMPLES = 4         # equal parts of the step searched in turn for the first sign change",
+             "SAMPLES = 1         # equal parts of the step searched in turn for the first sign change",
+             "off-by-one", "Brent on the whole step: a force that dips below 0 and back may be passed over",
+             (EVENTS, MONO, IMPACT, f"{COSIM}::test_two_separations_in_one_macro_step")),
+    Mutation("impact-pulse-impulse-no-pc0", "master/impact.py",
+             "return 0.5 * a * self.p_im + 0.5 * b * (self.p_im + self.p_c0)",
+             "return 0.5 * a * self.p_im + 0.5 * b * self.p_im",
+             "factor", "the linear pulse's impulse leaves out the falling ramp's p_c0 share",
+             (IMPACT, MONO)),
+    Mutation("impact-eq71-sign", "master/impact.py",
+             'c["eq71"] = o.y1d * o.ud / v_ref**2',
+             'c["eq71"] = -o.y1d * o.ud / v_ref**2',
+             "sign", "eq. 71 demands opposite signs of the wheel and deck velocities",
+             (IMPACT, MONO)),
+    Mutation("impact-eq70-sign", "master/impact.py",
+             'c["eq70"] = -(a - b) / s.eps4',
+             'c["eq70"] = (a - b) / s.eps4',
+             "sign", "a wheel above the deck with opposite signs counts as compatible (eq. 67-70 case)",
+             (IMPACT, MONO)),
+
+    # ---- the solver loop (master.monolithic) ---------------------------------------------------
+    Mutation("monolithic-detect-swapped", "master/monolithic.py",
+             "if trial.F[s] < 0.0 <= state.F[s] and self.scenario.treatment(s) != \"ignore\":",
+             "if state.F[s] < 0.0 <= trial.F[s] and self.scenario.treatment(s) != \"ignore\":",
+             "index", "separation detected on the wrong edge (force turning compressive)",
+             (MONO,)),
+    Mutation("monolithic-last-step-dropped", "master/monolithic.py",
+             "for k in range(1, self.n_total + 1):",
+             "for k in range(1, self.n_total):",
+             "off-by-one", "the step loop ends one step early (the exit / free vibration is cut short)",
+             (MONO, REFS)),
+    Mutation("monolithic-free-steps-floor", "master/monolithic.py",
+             "self.n_total = scenario.steps + int(np.ceil(scenario.free_time / self.h - 1e-9))",
+             "self.n_total = scenario.steps + int(scenario.free_time / self.h - 1e-9)",
+             "off-by-one", "free-vibration steps rounded down: the run stops a step before free_time",
+             (MONO, REFS)),
+    Mutation("monolithic-max-events-2", "master/monolithic.py",
+             "MAX_EVENTS_PER_STEP = 200",
+             "MAX_EVENTS_PER_STEP = 2",
+             "off-by-one", "at most 2 events per time step before the solver gives up",
+             (EVENTS, MONO, IMPACT, f"{COSIM}::test_two_separations_in_one_macro_step")),
+    Mutation("monolithic-plastic-is-no-impact", "master/monolithic.py",
+             'if self.scenario.treatment(s) == "no-impact":',
+             'if self.scenario.treatment(s) in ("no-impact", "plastic"):',
+             "treatment", "the 'plastic' treatment re-attaches without the plastic impulse",
+             (MONO, IMPACT)),
+    Mutation("results-crossing-window-all", "master/results.py",
+             "crossing = t <= crossing_time * (1 + 1e-12)",
+             "crossing = t <= t[-1]",
+             "index", "D_d and D_m also count the free vibration after the exit",
+             (MONO, REFS)),
+
+    # ---- the co-simulation master ---------------------------------------------------------------
+    Mutation("cosim-residual-scale-x1e3", "master/cosim.py",
+             "scale = max(weight, float(np.max(np.abs(F[unknown]))))",
+             "scale = 1e3 * max(weight, float(np.max(np.abs(F[unknown]))))",
+             "tolerance", "the interface residual scaled by 1000 axle loads: iteration stops 1000x early",
+             (COSIM,)),
+    Mutation("cosim-predictor-sign", "master/cosim.py",
+             "F[unknown] += state.F_rate[unknown] * h      # linear extrapolation as the first guess",
+             "F[unknown] -= state.F_rate[unknown] * h      # linear extrapolation as the first guess",
+             "sign", "the first guess extrapolates the force rate backwards",
+             (COSIM,)),
+    Mutation("cosim-instant-x1e3", "master/cosim.py",
+             "h = EPS_STEP * self.h_macro",
+             "h = 1e3 * EPS_STEP * self.h_macro",
+             "tolerance", "an instant through the FMUs is a step of 1e-6 h, not EPS_STEP h",
+             (COSIM,)),
+
+    # ---- the FMU slaves -------------------------------------------------------------------------
+    Mutation("fmu-vehicle-flight-force-no-ramp", "fmus/vehicle/vbi_vehicle_fmu.py",
+             "self._step_free(dt, st.at_collocation(self.p_c, P))   # p_c: the force at the start",
+             "self._step_free(dt, st.at_collocation(P, P))   # p_c: the force at the start",
+             "coupling", "off the deck the wheel force jumps to its end value instead of a linear ramp",
+             (FMU_V, COSIM)),
+    Mutation("fmu-vehicle-substep-ramp-lag", "fmus/vehicle/vbi_vehicle_fmu.py",
+             "s = i / n",
+             "s = (i - 1) / n",
+             "off-by-one", "with substeps the inner surface samples lag one sub-step behind",
+             (FMU_V,)),
+    Mutation("fmu-bridge-on-deck-at-end", "fmus/bridge/vbi_bridge_fmu.py",
+             "on = self._on_deck(self._position(x0, v0, a0, s0 + 0.5 * hs))",
+             "on = self._on_deck(self._position(x0, v0, a0, s0 + hs))",
+             "index", "a wheel counts as on the deck by its sub-step end position, not the mid-point",
+             (FMU_B, COSIM, "tests/test_fmu_hosts.py::test_libcosim_agrees_with_monolithic_at_the_fine_step")),
+    Mutation("fmu-bridge-inputs-v-a-swapped", "fmus/bridge/vbi_bridge_fmu.py",
+             'self._input_names = tuple(f"{q}_{i}" for q in ("x", "v", "a", "F") for i in range(1, self.n_axles + 1))',
+             'self._input_names = tuple(f"{q}_{i}" for q in ("x", "a", "v", "F") for i in range(1, self.n_axles + 1))',
+             "index", "the bridge FMU reads the speed input as the acceleration and vice versa",
+             (FMU_B,)),
+)
