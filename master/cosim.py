@@ -1,7 +1,7 @@
 """The co-simulation system: the same discrete coupled equations, solved through the FMUs.
 
 ``CosimSystem`` offers what the solver loop (``monolithic._Runner``) needs from a system —
-advance, equilibrate, enter_and_leave, monitor, ... — so event location and impact
+advance, instant, enter_and_leave, monitor, ... — so event location and impact
 matching are the very routines the monolithic solver uses; here ``advance`` restores both
 FMUs from a snapshot (rollback), then iterates the wheel forces over one macro step:
 
@@ -443,9 +443,9 @@ class CosimSystem:
         mode, F = state.mode.copy(), state.F.copy()
         mode[entering] = CONTACT if self.tyre is None else TYRE
         mode[leaving], F[leaving] = GONE, 0.0
-        return self.equilibrate(replace(state, mode=mode, F=F))
+        return self.instant(replace(state, mode=mode, F=F))
 
-    def equilibrate(self, state):
+    def instant(self, state):
         """An instant: a macro step of EPS_STEP of the macro step (FMUs take no zero steps)."""
         return self.advance(state, 0.0)
 

@@ -146,7 +146,7 @@ class CoupledSystem:
 
     def enter_and_leave(self, state: State, tol: float) -> State:
         """Vehicles reaching the bridge at ``state.t`` come on in static equilibrium, wheel on
-        the deck; those reaching its far end leave it.  Re-equilibrates if anything changed."""
+        the deck; those reaching its far end leave it.  An instant (see ``instant``) if anything changed."""
         t = state.t
         entering, leaving = self.arrivals(state, tol)
         if not (len(entering) or len(leaving)):
@@ -161,9 +161,9 @@ class CoupledSystem:
             mode[entering], F[entering] = (CONTACT if self.tyre is None else TYRE), self.weight[entering]
             y1[entering], y2[entering], y2d[entering] = u, u, 0.0
         mode[leaving], F[leaving] = GONE, 0.0
-        return self.equilibrate(replace(state, mode=mode, F=F, y1=y1, y2=y2, y2d=y2d))
+        return self.instant(replace(state, mode=mode, F=F, y1=y1, y2=y2, y2d=y2d))
 
-    def equilibrate(self, state: State) -> State:
+    def instant(self, state: State) -> State:
         """The state at the instant ``state.t`` after a switch: the limit of a vanishing step
         (``Stepper.step`` with h = 0), which is what the FMUs take as a very short step."""
         return self.advance(state, 0.0)

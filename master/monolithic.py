@@ -141,7 +141,7 @@ class _Runner:
         sysm, before = self.system, self.state
         if before.F[s] < 0.0:   # put on in tension, or tensile just after the step began:
             self.recorder.drop_last(before.t)   # that instant's tension never acts
-        after = sysm.equilibrate(before.with_vehicle(s, mode=FLIGHT))
+        after = sysm.instant(before.with_vehicle(s, mode=FLIGHT))
         x = float(sysm.positions(before.t)[s])
         self.recorder.separation_started(
             s, before.t, x, pc_at_start=float(before.F[s]),
@@ -182,7 +182,7 @@ class _Runner:
         self.accept(after)
 
     def attach(self, state, s):
-        return self.system.equilibrate(state.with_vehicle(s, mode=CONTACT, pulse=None))
+        return self.system.instant(state.with_vehicle(s, mode=CONTACT, pulse=None))
 
     def match(self, at_t2, s, plastic_impulse, approach):
         """Impact matching at t2 by SLSQP, each trial an impact phase from the checkpoint."""

@@ -126,7 +126,7 @@ def test_plastic_impact_conserves_momentum_and_loses_half_mu_dv2():
         state = system.advance(state, 1e-3)
     rng = np.random.default_rng(1)
     state = state.with_vehicle(0, mode=FLIGHT, F=0.0)
-    state = system.equilibrate(replace(state, qd=rng.normal(size=state.qd.shape) * 1e-3))
+    state = system.instant(replace(state, qd=rng.normal(size=state.qd.shape) * 1e-3))
     state = state.with_vehicle(0, y1d=float(state.ud[0]) - 0.05)
     J, wheels, dqd = system.plastic_impulses(state, 0)
     M1, m = sc.vehicles[0].M1, system.bridge.modes.mass
@@ -291,7 +291,7 @@ def test_free_vibration_after_exit_conserves_energy_with_newmark():
     rng = np.random.default_rng(0)
     state = replace(system.initial_state(), q=rng.normal(size=8) * 1e-3, qd=rng.normal(size=8) * 1e-2,
                     mode=np.array([4]))
-    state = system.equilibrate(state)
+    state = system.instant(state)
     modes = system.bridge.modes
     energy = lambda st: 0.5 * np.sum(modes.mass * st.qd**2 + modes.stiffness * st.q**2)  # noqa: E731
     e0 = energy(state)

@@ -72,8 +72,8 @@ class ModalBridge:
     def n(self) -> int:
         return self.modes.n
 
-    def step(self, h, q, qd, qdd, x_tau, F_tau):
-        """One step of the modal equations.
+    def step(self, h, q, qd, qdd, x_tau, F_tau, stepper=None):
+        """One step of the modal equations (with ``stepper``, default the bridge's).
 
         q, qd, qdd : (n,) or (n, K)   modal state at the start
         x_tau : (N,)                 wheel positions at the collocation time (m)
@@ -81,7 +81,7 @@ class ModalBridge:
         """
         phi = self.modes.shapes(np.asarray(x_tau, dtype=float), (0,))[0]
         load = -(phi @ F_tau)
-        return self.stepper.step(h, self.modes.mass, self._c, self.modes.stiffness, q, qd, qdd, load)
+        return (stepper or self.stepper).step(h, self.modes.mass, self._c, self.modes.stiffness, q, qd, qdd, load)
 
     def surface(self, q, qd, qdd, x, v, a):
         """Deck surface under the wheels at x (N,), eqs. (2)-(4).
@@ -103,9 +103,7 @@ class ModalBridge:
 
     def equilibrium_acceleration(self, q, qd, x, F):
         """q'' that satisfies the modal equations at an instant, for wheel forces F (N,) at x (N,)."""
-        phi = self.modes.shapes(np.asarray(x, dtype=float), (0,))[0]
-        return self.stepper.consistent.step(0.0, self.modes.mass, self._c, self.modes.stiffness,
-                                            q, qd, np.zeros_like(q), -(phi @ F))[2]
+        return self.step(0.0, q, qd, np.zeros_like(q), x, F, self.stepper.consistent)[2]
 
     def monitor(self, q):
         """Deflection w (m, upward) and sagging moment EI w'' (N m) at the monitor points."""
