@@ -258,7 +258,7 @@ def _check_cosim_scenario(scenario, scheme, allow_unstable):
     """The constructor's checks of a scenario against the co-simulation (for reconfigure)."""
     if scheme != "implicit" and scenario.contact == "rigid" and not allow_unstable:
         raise ParameterError("scheme", scheme, "an explicit scheme on rigid contact is the added-mass "
-                             "instability (NOTES.md section 4): use 'implicit', or compliant contact")
+                             "instability (docs/readings.md, Coupling): use 'implicit', or compliant contact")
     for s in range(len(scenario.vehicles)):
         if scenario.treatment(s) == "plastic":
             raise ParameterError("recontact", "plastic", "not available with the co-simulation solver; "

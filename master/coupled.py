@@ -278,7 +278,7 @@ class CoupledSystem:
 
     # -- impacts -----------------------------------------------------------------------
     def plastic_impulses(self, state: State, s: int):
-        """Perfectly plastic impact of wheel ``s`` on the deck (NOTES.md section 1).
+        """Perfectly plastic impact of wheel ``s`` on the deck (docs/readings.md, Impact).
 
         Impulse J_s (up on the wheel, down on the deck) closes the approach velocity; wheels
         already in contact take reaction impulses that keep them on the deck.  Returns

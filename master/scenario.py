@@ -168,7 +168,7 @@ def paper_scenario(alpha: float = 0.5, *, rough: bool = False, kappa: float = 0.
 
     alpha = v pi / (omega_b1 l); kappa = (m1+m2)/(rho A l); kappa0 = m1/m2;
     Omega = omega_b1/omega_v; zeta_v = c/(2 m2 omega_v).  ``rough`` adds eq. (74) roughness
-    with r_d, r_l under the reading of NOTES.md section 1 (ten waves a span, depth
+    with r_d, r_l under the reading of docs/readings.md, Roughness (ten waves a span, depth
     r_d x the static mid-span deflection, troughs downward).  Other keywords go to Scenario.
     """
     alpha = check_positive("alpha", alpha)

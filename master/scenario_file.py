@@ -24,7 +24,7 @@ Schema (units SI; [..] optional unless marked required)::
     [roughness]                           # default kind = "none"
     kind = "iso8608"                      # none | harmonic | paper | iso8608 | profile
     #   harmonic: depth (m, signed: < 0 dips), wavelength (m)
-    #   paper:    r_d, r_l (eq. 74, NOTES.md section 1); span, EI default spans[0], EI[0],
+    #   paper:    r_d, r_l (eq. 74, docs/readings.md Roughness); span, EI default spans[0], EI[0],
     #             weight (N) defaults to the first vehicle's (M1+M2) g
     #   iso8608:  class (A..H), seed, n_min, n_max (cycles/m), n_waves, Gd0 (m3)
     #   profile:  path (CSV x, r; relative to this file), smoothing (m3, default GCV)

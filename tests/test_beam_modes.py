@@ -84,7 +84,7 @@ def test_single_span_frequencies_and_shapes_match_closed_forms(ends):
                                    rtol=0, atol=1e-12)
 
 
-TABLES = {  # NOTES.md section 2: lambda_i * l_span
+TABLES = {  # lambda_i * l_span, closed forms of equal-span beams (docs/readings.md, Reference values)
     (2, "pinned"): [3.1416, 3.9266, 6.2832, 7.0686, 9.4248, 10.2102],
     (3, "pinned"): [3.1416, 3.5564, 4.2975, 6.2832, 6.7076, 7.4295],
     (4, "pinned"): [3.1416, 3.3932, 3.9266, 4.4633, 6.2832, 6.5454],

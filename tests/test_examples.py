@@ -157,7 +157,7 @@ def test_paper_files_give_the_presets_numbers(example_runs, name):
     for key in ("Dd_points", "Dm_points", "static_deflection", "static_moment"):
         np.testing.assert_allclose(data[key], ref[key], rtol=1e-12, atol=0, err_msg=key)
     # no separation at alpha = 0.5 on the smooth deck; at 0.64 on the rough one (above the
-    # paper's alpha ~ 0.59, NOTES.md section 1) the wheel leaves the deck four times and
+    # paper's alpha ~ 0.59, docs/readings.md Roughness) the wheel leaves the deck four times and
     # comes back three times in this model: the comparisons below are not empty
     assert (len(data["separations"]), len(data["impacts"])) == ((0, 0) if "smooth" in name else (4, 3))
     assert len(data["separations"]) == len(ref["separations"]) and len(data["impacts"]) == len(ref["impacts"])

@@ -275,8 +275,9 @@ def test_rollback_across_a_mode_switch(make):
 
 # -- mode switches as the monolithic solver makes them ----------------------------------------------
 def test_separation_keeps_accelerations_continuous_at_zero_force(make):
-    """Leaving contact re-equilibrates with the free equations: where p_c = 0 (NOTES.md 1)
-    the accelerations do not jump; the wheel keeps its position and velocity."""
+    """Leaving contact re-equilibrates with the free equations: where p_c = 0 the accelerations
+    do not jump (docs/readings.md, Equilibrium co-ordinates); the wheel keeps its position and
+    velocity."""
     W = (PARAMS["M1"] + PARAMS["M2"]) * PARAMS["g"]
     fmu = make(PARAMS, u=0.0, ud=0.0, udd=0.0, mode=1)
     # the surface accelerates downwards until eq. 1 gives p_c = 0 at rest: u'' = -W/M1

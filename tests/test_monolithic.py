@@ -12,11 +12,12 @@ from vbi_bridge.beam import Beam
 from vbi_vehicle.kinematics import SpeedLaw
 from vbi_vehicle.vehicle import Vehicle
 
-MOVING_FORCE_DD = {0.1: 1.0965, 0.3: 1.4105, 0.5: 1.7054, 0.6: 1.7311, 0.8: 1.6762}  # NOTES.md section 2
+# D_d of the closed-form moving-force series below, converged in modes (docs/readings.md, Reference values)
+MOVING_FORCE_DD = {0.1: 1.0965, 0.3: 1.4105, 0.5: 1.7054, 0.6: 1.7311, 0.8: 1.6762}
 
 
 def moving_force_deflection(x, t, P, l, EI, v, omega1, n_terms=200):
-    """Undamped simply supported beam under a constant force P moving at v (NOTES.md section 2)."""
+    """Undamped simply supported beam under a constant force P moving at v (Fryba's series)."""
     alpha = math.pi * v / (omega1 * l)
     j = np.arange(1, n_terms + 1)[:, None]
     terms = np.sin(j * math.pi * x / l) * (np.sin(j * math.pi * v * t / l) - alpha / j * np.sin(j**2 * omega1 * t)) \
@@ -118,7 +119,7 @@ def test_ignore_allows_tension_and_others_do_not():
 def test_plastic_impact_conserves_momentum_and_loses_half_mu_dv2():
     """J = mu (u' - y1'), modal momenta balance, and the kinetic energy lost is
     mu/2 (a^2 - c^2), a = w' - y1' the material approach velocity, c = v (w_x + r') the
-    convective part of u'; with c = 0 that is NOTES.md's mu/2 (u' - y1')^2."""
+    convective part of u'; with c = 0 that is mu/2 (u' - y1')^2 (docs/readings.md, Impact)."""
     sc = paper_scenario(0.64, rough=True, recontact="plastic")
     system = CoupledSystem(sc.bridge(), sc.fleet(), sc.speed, sc.g)
     state = system.enter_and_leave(system.initial_state(), 1e-12)

@@ -66,7 +66,7 @@ def test_numbers_are_the_solvers(results):
 
 
 def test_paper_statements_on_the_quick_grid(results):
-    """No separation at alpha = 0.55, separation at 0.64 and 0.7 (NOTES.md section 1).  'ignore'
+    """No separation at alpha = 0.55, separation at 0.64 and 0.7 (docs/readings.md, Roughness).  'ignore'
     records no separation at all (the contact force may go negative), so for it the sign of
     min p_c/W says whether the wheel would have left the deck."""
     _, summary = results

@@ -112,7 +112,7 @@ class ModalBridge:
 
     def mobility(self, x):
         """Point mobility sum_j Phi_j(x)^2 / m_j (1/kg) of the bare deck at positions x: the
-        inverse of its effective mass for a point impulse (NOTES.md section 1)."""
+        inverse of its effective mass for a point impulse (docs/readings.md, Impact)."""
         phi = self.modes.shapes(np.asarray(x, dtype=float), (0,))[0]
         return (phi * phi / self.modes.mass[:, None]).sum(axis=0)
 

@@ -110,7 +110,8 @@ class Harmonic:
 
     @classmethod
     def from_paper(cls, r_d, r_l, span, EI, weight) -> "Harmonic":
-        """The paper's dimensionless roughness, under the project's reading (NOTES.md §1).
+        """The paper's dimensionless roughness, under the project's reading (docs/readings.md,
+        section Roughness).
 
         The paper prints ``r_d = -48 EI d / ((m1+m2) g l̄³)`` and ``r_l = l̄/l``, with
         ``r_d = 0.05, r_l = 10`` in its example.  Read literally this gives one wave ten

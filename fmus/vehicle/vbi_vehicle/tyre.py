@@ -1,9 +1,9 @@
 """Compliant unilateral contact: the wheel (unsprung M1) rests on the deck through a tyre.
 
-Equilibrium co-ordinates as in ``vehicle.py`` (NOTES.md section 1).  With ``u`` the deck
-surface under the wheel, the tyre's compression relative to the static state is
-``e = u - y1`` (m) and its total deflection ``delta = delta_s + e``, where ``delta_s`` is the
-static deflection under the axle load W = (M1+M2) g.  The tyre force F (N, upward on the
+Equilibrium co-ordinates as in ``vehicle.py`` (docs/readings.md, Equilibrium co-ordinates).
+With ``u`` the deck surface under the wheel, the tyre's compression relative to the static
+state is ``e = u - y1`` (m) and its total deflection ``delta = delta_s + e``, where ``delta_s``
+is the static deflection under the axle load W = (M1+M2) g.  The tyre force F (N, upward on the
 wheel) is unilateral, F >= 0:
 
 * ``linear``: F = max(0, k delta + c e') = max(0, W + k e + c e'),        k in N/m

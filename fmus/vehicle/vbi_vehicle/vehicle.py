@@ -1,7 +1,8 @@
 """The 2-DOF vehicle of the paper (Fig. 1): unsprung M1 on the deck, sprung M2 on k and c.
 
 Coordinates y1, y2 are upward from the static equilibrium positions (paper, section 2),
-so gravity appears only through the preload it leaves out (NOTES.md section 1):
+so gravity appears only through the preload it leaves out (docs/readings.md, Equilibrium
+co-ordinates):
 
 * contact (eq. 34 with y1 = u, the deck surface under the wheel):
       M2 y2'' + c (y2' - u') + k (y2 - u) = 0,   p_c = (M1+M2) g + M1 u'' + M2 y2''  (eq. 1)
