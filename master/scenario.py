@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from vbi_bridge.beam import Beam
+from vbi_bridge.beam import Beam, natural_frequencies
 from vbi_bridge.bridge import ModalBridge
 from vbi_bridge.errors import ParameterError, check_nonnegative, check_positive
 from vbi_bridge.modes import modal_basis
@@ -22,7 +22,7 @@ from vbi_vehicle.vehicle import GRAVITY, Fleet, Vehicle
 from .impact import ImpactSettings
 
 __all__ = ["Scenario", "paper_scenario", "PRESETS", "RECONTACT", "CONTACT_MODELS", "preset", "MAX_STEPS",
-           "MAX_MODES", "steps_for_macro_step"]
+           "MAX_MODES", "steps_for_macro_step", "fundamental_frequency", "speed_from_alpha"]
 
 RECONTACT = ("ignore", "no-impact", "impact", "plastic")
 CONTACT_MODELS = ("rigid", "compliant")
@@ -55,6 +55,34 @@ def steps_for_macro_step(crossing_time: float, macro_step: float, field: str = "
         raise ParameterError(field, macro_step, f"gives {n:.3g} steps over the {crossing_time:.6g} s crossing; "
                              f"at most {MAX_STEPS}")
     return max(1, math.ceil(n - 1e-9))
+
+
+def fundamental_frequency(beam) -> float:
+    """omega_1 (rad/s) of ``beam``: pi^2 sqrt(EI / (rhoA l^4)) for one pinned span (the
+    paper's closed form), else the dynamic stiffness method's first root.  ParameterError
+    ('spans') where it leaves the floating-point range."""
+    if beam.n_spans == 1 and beam.left == beam.right == "pinned":
+        span, EI, rhoA = beam.spans[0], beam.EI[0], beam.rhoA[0]
+        try:
+            omega = math.pi**2 * math.sqrt(EI / (rhoA * span**4))
+        except (ArithmeticError, ValueError):
+            omega = math.inf
+        if not (math.isfinite(omega) and omega > 0):
+            raise ParameterError("spans", span, f"with EI = {EI:g} and rhoA = {rhoA:g} the natural "
+                                 "frequency is beyond floating-point range")
+        return omega
+    return float(natural_frequencies(beam, 1)[0])
+
+
+def speed_from_alpha(alpha: float, beam) -> float:
+    """The speed v (m/s) of the speed parameter alpha = pi v / (omega_1 L_ref): omega_1 the
+    bridge's fundamental frequency, L_ref the span for one span and the longest span for
+    several (the span whose first mode governs).  The one definition of alpha, for presets,
+    scenario files, sweeps and figures (docs/readings.md, Definitions)."""
+    v = alpha * fundamental_frequency(beam) * max(beam.spans) / math.pi
+    if not math.isfinite(v):
+        raise ParameterError("alpha", alpha, f"gives a speed v0 = {v!r} m/s: must be finite")
+    return v
 
 
 @dataclass(frozen=True)
@@ -183,10 +211,7 @@ def paper_scenario(alpha: float = 0.5, *, rough: bool = False, kappa: float = 0.
         if exc.field not in ("depth", "weight"):
             raise
         raise ParameterError("kappa", kappa, f"gives a roughness {exc.field} = {exc.value!r}: {exc.reason}") from None
-    v0 = alpha * omega_b1 * span / math.pi
-    if not math.isfinite(v0):
-        raise ParameterError("alpha", alpha, f"gives a speed v0 = {v0!r} m/s: must be finite")
-    speed = SpeedLaw(v0)
+    speed = SpeedLaw(speed_from_alpha(alpha, beam))
     meta = dict(alpha=alpha, kappa=kappa, kappa0=kappa0, Omega=Omega, zeta_v=zeta_v, rough=rough,
                 r_d=r_d if rough else 0.0, r_l=r_l if rough else 0.0)
     name = "paper-rough" if rough else "paper-smooth"

@@ -77,7 +77,7 @@ import math
 import sys
 from pathlib import Path
 
-from vbi_bridge.beam import END_CONDITIONS, Beam, natural_frequencies
+from vbi_bridge.beam import END_CONDITIONS, Beam
 from vbi_bridge.errors import ParameterError
 from vbi_bridge.roughness import ISO8608_GD0, make_roughness
 from vbi_vehicle.kinematics import SpeedLaw
@@ -86,7 +86,7 @@ from vbi_vehicle.vehicle import GRAVITY, Vehicle
 
 from .errors import PARAMETER_ERRORS
 from .impact import ImpactSettings
-from .scenario import CONTACT_MODELS, RECONTACT, Scenario, steps_for_macro_step
+from .scenario import CONTACT_MODELS, RECONTACT, Scenario, fundamental_frequency, speed_from_alpha, steps_for_macro_step
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -261,18 +261,8 @@ def _beam(t: _Table):
 
 
 def _fundamental(beam) -> float:
-    """omega_1 (rad/s): paper_scenario's closed form for one pinned-pinned span, else the DSM."""
-    if beam.n_spans == 1 and beam.left == beam.right == "pinned":
-        span, EI, rhoA = beam.spans[0], beam.EI[0], beam.rhoA[0]
-        try:   # the very expression of paper_scenario (same bits), guarded
-            omega = math.pi**2 * math.sqrt(EI / (rhoA * span**4))
-        except (ArithmeticError, ValueError):
-            omega = math.inf
-        if not (math.isfinite(omega) and omega > 0):
-            raise ParameterError("bridge.spans", span, f"with EI = {EI:g} and rhoA = {rhoA:g} the natural "
-                                 "frequency is beyond floating-point range")
-        return omega
-    return float(natural_frequencies(beam, 1)[0])
+    """omega_1 (rad/s), ParameterError under the file's key path."""
+    return _renamed(lambda f: f"bridge.{f}", fundamental_frequency, beam)
 
 
 def _vehicle(t: _Table, offset, beam, omega_1):
@@ -381,7 +371,7 @@ def _roughness(t: _Table | None, beam, weight, base: Path):
                     make_roughness, kind, **params)
 
 
-def _speed(t: _Table, beam, omega_1):
+def _speed(t: _Table, beam):
     given = [k for k in ("v0", "v0_kmh", "alpha") if t.has(k)]
     if len(given) != 1:
         raise ParameterError(t.key(given[1] if given else "v0"), t.raw(given[1]) if given else None,
@@ -392,7 +382,7 @@ def _speed(t: _Table, beam, omega_1):
     elif given[0] == "v0_kmh":
         v0 = value / 3.6
     else:
-        v0 = value * omega_1 * max(beam.spans) / math.pi
+        v0 = _renamed(lambda f: t.key(given[0]), speed_from_alpha, value, beam)
     law = _renamed(lambda f: t.key(given[0] if f == "v0" else f), SpeedLaw, v0, t.number("a", 0.0))
     return law, (value if given[0] == "alpha" else None)
 
@@ -486,7 +476,7 @@ def _build(data: dict, base: Path, source: str):
     vehicles = _vehicles(doc, beam, omega_1)
     roughness = _roughness(doc.table("roughness", ("kind",) + tuple({k for v in _ROUGHNESS.values() for k in v})),
                            beam, vehicles[0][1] * g, base)
-    speed, alpha = _speed(doc.table("speed", _SPEED, required=True), beam, omega_1)
+    speed, alpha = _speed(doc.table("speed", _SPEED, required=True), beam)
     contact, tyre = _contact(doc.table("contact", _CONTACT))
     options, solver_kw, macro_step = _solver(doc.table("solver", _SOLVER), len(vehicles))
     impact = _impact(doc.table("impact", _IMPACT))

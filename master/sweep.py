@@ -6,8 +6,8 @@
 
 One run per (re-contact treatment, alpha).  For a preset, alpha is the paper's speed ratio
 (``paper_scenario(alpha)``); for a scenario file it sets the (initial) group speed
-v = alpha omega_1 L_1 / pi, with omega_1 the bridge's first natural frequency and L_1 its
-first span, everything else as in the file.
+v = alpha omega_1 L_ref / pi (``scenario.speed_from_alpha``: omega_1 the bridge's first
+natural frequency, L_ref its longest span), everything else as in the file.
 
 Execution: a pool of worker processes (``process``, default) or a dask.distributed cluster
 (``dask``).  A worker keeps one CosimSystem per (vehicle count, modal slots) and moves it
@@ -45,6 +45,8 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from .scenario import fundamental_frequency, speed_from_alpha
 
 __all__ = ["SweepSpec", "SweepError", "parse_alpha", "build_spec", "run_sweep", "run_job", "read_journal",
            "CSV_FIELDS", "add_sweep_parser", "cmd_sweep", "EXECUTORS"]
@@ -126,14 +128,12 @@ class SweepSpec:
 
 
 def _file_scenario(base, alpha, treatment, overrides):
-    """The file's scenario at speed v = alpha omega_1 L_1 / pi (acceleration and start kept)."""
-    from vbi_bridge.beam import natural_frequencies
+    """The file's scenario at the speed of ``alpha`` (scenario.speed_from_alpha; the
+    acceleration and the start kept)."""
     from vbi_vehicle.kinematics import SpeedLaw
 
-    omega1 = float(natural_frequencies(base.beam, 1)[0])
-    v = alpha * omega1 * float(base.beam.spans[0]) / math.pi
-    speed = SpeedLaw(v, base.speed.a, base.speed.x0)
-    meta = {**base.meta, "alpha": alpha, "omega_1": omega1}
+    speed = SpeedLaw(speed_from_alpha(alpha, base.beam), base.speed.a, base.speed.x0)
+    meta = {**base.meta, "alpha": alpha, "omega_1": fundamental_frequency(base.beam)}
     return base.with_(speed=speed, recontact=treatment if treatment is not None else base.recontact,
                       meta=meta, **overrides)
 
@@ -556,8 +556,8 @@ def add_sweep_parser(sub):
         description="Run one crossing per alpha in START:STOP:STEP (and per --recontact treatment) in parallel; "
         "results are appended to DIR/sweep.csv (sorted by treatment, then alpha), DIR/sweep.jsonl (journal, "
         "read by --resume) and DIR/sweep.json (summary).  With --preset, alpha is the paper's speed ratio "
-        "v pi/(omega_1 l); with SCENARIO.toml it sets the group's (initial) speed v = alpha omega_1 L1 / pi, "
-        "omega_1 being the bridge's first natural frequency and L1 its first span (put the file before "
+        "v pi/(omega_1 l); with SCENARIO.toml it sets the group's (initial) speed v = alpha omega_1 L / pi, "
+        "omega_1 being the bridge's first natural frequency and L its longest span (put the file before "
         "--recontact).  Exit code 0: all runs done; 1: a run failed or the solver stopped one (its row has "
         "the error; runs that failed otherwise are retried by --resume); 2: bad input.")
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml", help="a scenario file (instead of --preset)")

@@ -245,13 +245,35 @@ def test_scenario_file_alpha_is_the_presets_speed_ratio(tmp_path):
     rows = run_sweep(spec, None, executor="inline", progress=False)["rows"]
     assert [(r["recontact"], r["alpha"]) for r in rows] == [("no-impact", 0.3), ("no-impact", 0.62)]
     for row in rows:
-        # the sweep's omega_1 is the DSM's, the preset's the closed form: a few ulps apart, so
-        # the speeds too (measured 6e-15 on D_d, D_m)
+        # one definition of alpha (scenario.speed_from_alpha): the same speed, bit for bit
         ref = solve(paper_scenario(row["alpha"], rough=True, recontact="no-impact"))
-        assert row["Dd"] == pytest.approx(ref.Dd, rel=1e-13) and row["Dm"] == pytest.approx(ref.Dm, rel=1e-13)
+        assert (row["Dd"], row["Dm"]) == (ref.Dd, ref.Dm)
         assert row["n_separations"] == len(ref.separations) == (0 if row["alpha"] == 0.3 else 4)
-        np.testing.assert_allclose(row["separations"], [[x["xi_start"], x["xi_end"]] for x in ref.separations],
-                                   rtol=1e-13, atol=0)
+        assert row["separations"] == [[x["xi_start"], x["xi_end"]] for x in ref.separations]
+
+
+def test_alpha_in_a_file_and_in_a_sweep_is_the_same_speed_on_three_spans(tmp_path):
+    """The 30 + 40 + 30 m example: [speed] alpha = 0.1 in the file and a sweep of the file at
+    alpha 0.1 give one speed, alpha omega_1 L / pi with L the longest span (40 m) and omega_1
+    the bridge's first natural frequency, and the same D_d.  (A sweep once used the first
+    span: 17.45 against 23.26 m/s, D_d 1.3829 against 1.6714.)"""
+    from master.scenario_file import load_scenario
+    from vbi_bridge.beam import natural_frequencies
+
+    text = (ROOT / "examples" / "highway_3span_iso_c.toml").read_text()
+    assert "v0_kmh = 90.0" in text
+    path = tmp_path / "alpha.toml"
+    path.write_text(text.replace("v0_kmh = 90.0", "alpha = 0.1"))
+    sc, _ = load_scenario(path)
+    omega_1 = float(natural_frequencies(sc.beam, 1)[0])
+    assert sc.speed.v0 == pytest.approx(0.1 * omega_1 * 40.0 / np.pi, rel=1e-14)
+    assert sc.speed.v0 == pytest.approx(23.26, abs=0.01)
+    spec = build_spec(path=path, alphas=(0.1,), treatments=["no-impact"], solver="monolithic")
+    assert spec.scenario(0.1, "no-impact").speed.v0 == sc.speed.v0
+    (row,) = run_sweep(spec, None, executor="inline", progress=False)["rows"]
+    direct = solve(sc.with_(recontact="no-impact"))
+    assert (row["Dd"], row["Dm"]) == (direct.Dd, direct.Dm)
+    assert row["Dd"] == pytest.approx(1.6714, abs=1e-4)
 
 
 def test_a_run_the_solver_stops_is_a_row_with_its_error(tmp_path):
