@@ -25,6 +25,8 @@ from master.scenario import preset
 from master.scenario_file import load_scenario
 from vbi_vehicle.kinematics import SpeedLaw
 
+from reference_beams import three_moment
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:   # pragma: no cover - Python 3.10, as master.scenario_file
@@ -33,60 +35,6 @@ else:   # pragma: no cover - Python 3.10, as master.scenario_file
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 MULTI_SPAN = ["highway_3span_iso_c.toml", "railway_10_vehicle_train.toml"]
 G = 9.81        # the examples give no g: the documented default (master/scenario_file.py)
-
-
-# -- the reference: a continuous beam by the three-moment equation ---------------------------------
-def three_moment(spans, EI, x_eval, x_load):
-    """Influence lines of a continuous beam on rigid supports, pinned at both outer ends:
-    w[i, j] (m, upward) and M[i, j] (N m, sagging) at x_eval[i] for a unit downward load at
-    x_load[j], from Clapeyron's equation for the support moments M_1 .. M_{n-1}:
-
-        f_{s-1} M_{s-1} + 2 (f_{s-1} + f_s) M_s + f_s M_{s+1} = -a (l^2 - a^2) / (l EI)   (load in span s-1)
-                                                               -b (l^2 - b^2) / (l EI)   (load in span s)
-    with f = l / EI, a and b the load's distance from the far support; then each span is a
-    simple span under its loads and its two end moments."""
-    spans = np.asarray(spans, float)
-    EI = np.broadcast_to(np.asarray(EI, float), spans.shape)
-    nodes = np.concatenate([[0.0], np.cumsum(spans)])
-    n, f = len(spans), spans / EI
-    A = np.zeros((n - 1, n - 1))
-    for r in range(n - 1):
-        A[r, r] = 2 * (f[r] + f[r + 1])
-        if r > 0:
-            A[r, r - 1] = f[r]
-        if r < n - 2:
-            A[r, r + 1] = f[r + 1]
-    x_eval, x_load = np.atleast_1d(np.asarray(x_eval, float)), np.atleast_1d(np.asarray(x_load, float))
-    W, M = np.zeros((x_eval.size, x_load.size)), np.zeros((x_eval.size, x_load.size))
-    span_of = lambda x: min(int(np.searchsorted(nodes, x, side="right")) - 1, n - 1)   # noqa: E731
-    for j, xl in enumerate(x_load):
-        s = span_of(xl)
-        l, E = spans[s], EI[s]
-        a = xl - nodes[s]
-        b = l - a
-        rhs = np.zeros(n - 1)
-        if s >= 1:              # support s is the left end of span s: b from the far end
-            rhs[s - 1] -= b * (l**2 - b**2) / (l * E)
-        if s <= n - 2:          # support s + 1 is its right end: a from the far end
-            rhs[s] -= a * (l**2 - a**2) / (l * E)
-        m = np.zeros(n + 1)
-        if n > 1:
-            m[1:n] = np.linalg.solve(A, rhs)
-        for i, xe in enumerate(x_eval):
-            k = span_of(xe)
-            lk, Ek, x = spans[k], EI[k], xe - nodes[k]
-            MA, MB = m[k], m[k + 1]
-            M[i, j] = MA * (1 - x / lk) + MB * x / lk
-            # EI w'' = M with w(0) = w(l) = 0 for the end moments
-            W[i, j] = (MA * (x**2 / 2 - x**3 / (6 * lk) - lk * x / 3) + MB * (x**3 / (6 * lk) - lk * x / 6)) / Ek
-            if k == s:          # the load's own span: a simply supported span under the unit load
-                if x <= a:
-                    M[i, j] += b * x / lk
-                    W[i, j] -= b * x * (lk**2 - b**2 - x**2) / (6 * Ek * lk)
-                else:
-                    M[i, j] += a * (lk - x) / lk
-                    W[i, j] -= a * (lk - x) * (lk**2 - a**2 - (lk - x)**2) / (6 * Ek * lk)
-    return W, M
 
 
 def from_toml(name):
@@ -116,7 +64,7 @@ def static_maxima(ref, times):
     t = np.unique(np.concatenate([times, at_monitor]))
     x = v * t[:, None] - offsets[None, :]                       # (K, N) axle positions
     loads = (ref["weights"][None, :] * ((x >= 0) & (x <= L))).ravel()
-    W, M = three_moment(ref["spans"], ref["EI"], ref["monitors"], np.clip(x, 0, L).ravel())
+    W, M = three_moment(ref["spans"], ref["EI"], ("pinned", "pinned"), ref["monitors"], np.clip(x, 0, L).ravel())
     shape = (len(ref["monitors"]), *x.shape)
     return (-(W * loads).reshape(shape).sum(-1)).max(1), (M * loads).reshape(shape).sum(-1).max(1)
 
