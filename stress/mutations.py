@@ -38,6 +38,8 @@ FMU_B = "tests/test_fmu_bridge.py"
 FMU_V = "tests/test_fmu_vehicle.py"
 STEPPERS = "tests/test_steppers.py"
 EVENTS = "tests/test_events.py"
+SWEEP = "tests/test_sweep.py"
+SCENARIO_FILE = "tests/test_scenario_file.py"
 VEHICLE = "tests/test_vehicle.py"
 TYRE = "tests/test_tyre.py"
 MODES = "tests/test_beam_modes.py"
@@ -271,6 +273,11 @@ MUTATIONS = (
              'if self.scenario.treatment(s) in ("no-impact", "plastic"):',
              "treatment", "the 'plastic' treatment re-attaches without the plastic impulse",
              (MONO, IMPACT)),
+    Mutation("scenario-alpha-first-span", "master/scenario.py",
+             "v = alpha * fundamental_frequency(beam) * max(beam.spans) / math.pi",
+             "v = alpha * fundamental_frequency(beam) * beam.spans[0] / math.pi",
+             "index", "alpha's reference length the first span, not the longest (multi-span speeds)",
+             (SWEEP, SCENARIO_FILE)),
     Mutation("results-crossing-window-all", "master/results.py",
              "crossing = t <= crossing_time * (1 + 1e-12)",
              "crossing = t <= t[-1]",
