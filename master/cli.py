@@ -13,9 +13,15 @@ import sys
 
 from master.errors import PARAMETER_ERRORS
 
-__all__ = ["main"]
+__all__ = ["main", "entry", "build_parser", "check_reproduction_flags", "UsageError", "positive_int",
+           "REPRODUCTION_OUT"]
 
 SOLVERS = ("cosim", "monolithic")
+#: The reproduction's default output folder per solver: a monolithic run does not overwrite
+#: the co-simulation's figures.
+REPRODUCTION_OUT = {"cosim": "results", "monolithic": "results-monolithic"}
+#: The reproduction's own options (dest: flag); with a command they are refused, not ignored.
+REPRODUCTION_FLAGS = {"out": "--out", "workers": "--workers", "repro_solver": "--solver", "quick": "--quick"}
 
 
 class UsageError(Exception):
@@ -33,7 +39,8 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def _positive_int(text):
+def positive_int(text):
+    """argparse type: a whole number >= 1."""
     try:
         value = int(text)
     except ValueError:
@@ -57,14 +64,20 @@ def build_parser() -> argparse.ArgumentParser:
     from master.scenario import PRESETS, RECONTACT
 
     parser = _Parser(prog="vbi-cosim", description="Vehicle-bridge interaction with separation and impact "
-                     "(Cheng, Au, Cheung & Zheng 1999).")
-    parser.add_argument("--out", default="results", help="output folder of the reproduction (default results/)")
-    parser.add_argument("--workers", type=_positive_int, default=2, help="worker processes (default 2)")
-    parser.add_argument("--solver", dest="repro_solver", choices=SOLVERS, default="cosim",
+                     "(Cheng, Au, Cheung & Zheng 1999).  Without a COMMAND: the paper's numerical example "
+                     "(Figs. 5-16) into results/, or results-monolithic/ with --solver monolithic; the options "
+                     "below are its own (a COMMAND's options go after it).")
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="output folder of the reproduction (default results/ with --solver cosim, "
+                        "results-monolithic/ with --solver monolithic); its files are replaced")
+    parser.add_argument("--workers", type=positive_int, default=None, metavar="N",
+                        help="worker processes of the reproduction (default 2)")
+    parser.add_argument("--solver", dest="repro_solver", choices=SOLVERS, default=None,
                         help="the reproduction's solver: cosim (through the FMUs, default) or monolithic")
-    parser.add_argument("--quick", action="store_true",
+    parser.add_argument("--quick", action="store_true", default=None,
                         help="reproduction on a coarse alpha grid (a smoke test, not the paper's figures)")
-    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND",
+                                help="modes, run, plot or sweep (none: the reproduction, options above)")
 
     modes = sub.add_parser("modes", help="natural frequencies of a continuous beam (dynamic stiffness method)")
     modes.add_argument("--spans", type=_number, nargs="+", required=True, metavar="L", help="span lengths (m)")
@@ -72,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="outer end condition, one for both ends or left and right (default pinned)")
     modes.add_argument("--EI", type=_number, nargs="+", default=[1.0], help="flexural rigidity (N m^2), one or per span")
     modes.add_argument("--rhoA", type=_number, nargs="+", default=[1.0], help="mass per length (kg/m), one or per span")
-    modes.add_argument("-n", type=_positive_int, default=6, help="number of frequencies (default 6)")
+    modes.add_argument("-n", type=positive_int, default=6, help="number of frequencies (default 6)")
     modes.add_argument("--json", action="store_true", help="print JSON")
 
     run = sub.add_parser("run", help="simulate one crossing: a preset or a scenario file")
@@ -82,9 +95,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--preset", choices=PRESETS, default=None, help="a preset (default paper-rough)")
     run.add_argument("--alpha", type=_number, default=None, help="speed ratio v pi/(omega_1 l) (default 0.5)")
     run.add_argument("--recontact", choices=RECONTACT, default=None, help="re-contact treatment (default impact)")
-    run.add_argument("--modes", type=_positive_int, default=None, help="bridge modes (default 8)")
-    run.add_argument("--steps", type=_positive_int, default=None, help="time steps over the crossing (default 200)")
-    run.add_argument("--integrator", choices=("wilson", "newmark"), default=None)
+    run.add_argument("--modes", type=positive_int, default=None, help="bridge modes (default 8)")
+    run.add_argument("--steps", type=positive_int, default=None, help="time steps over the crossing (default 200)")
+    run.add_argument("--integrator", choices=("wilson", "newmark"), default=None,
+                     help="time integration: wilson (Wilson-theta, theta from --theta, default) or newmark "
+                     "(average acceleration)")
     run.add_argument("--theta", type=_number, default=None, help="Wilson's theta (default 1.4)")
     run.add_argument("--kappa", type=_number, default=None, help="vehicle/bridge mass ratio (default 0.5)")
     run.add_argument("--free-time", type=_number, default=None, help="free vibration after the exit (s)")
@@ -196,12 +211,38 @@ def cmd_run(args):
 def cmd_reproduce(args):
     from master.reproduce import print_table, reproduce
 
-    print(f"Reproducing Cheng et al. (1999), section 3, with the {args.repro_solver} solver, into {args.out}/ ...",
+    solver = args.repro_solver or "cosim"
+    out = args.out or REPRODUCTION_OUT[solver]
+    print(f"Reproducing Cheng et al. (1999), section 3, with the {solver} solver, into {os.path.join(out, '')} ...",
           file=sys.stderr)
-    summary = reproduce(args.out, workers=args.workers, quick=args.quick, solver=args.repro_solver)
+    summary = reproduce(out, workers=args.workers or 2, quick=bool(args.quick), solver=solver)
     print_table(summary)
-    print(f"\nwrote {len(summary['files'])} files into {args.out}/")
+    print(f"\nwrote {len(summary['files'])} files into {os.path.join(out, '')}")
     return 0
+
+
+#: What to use instead of a reproduction option given before a command.
+_COMMAND_FLAGS = {
+    ("run", "--out"): "'run' writes the histories with --csv PATH",
+    ("run", "--solver"): "give it after the command: vbi-cosim run ... --solver NAME",
+    ("sweep", "--out"): "give it after the command: vbi-cosim sweep ... --out DIR",
+    ("sweep", "--workers"): "give it after the command: vbi-cosim sweep ... --workers N",
+    ("sweep", "--solver"): "give it after the command: vbi-cosim sweep ... --solver NAME",
+    ("plot", "--out"): "'plot' writes into RESULT_DIR or --dest DIR",
+}
+
+
+def check_reproduction_flags(args):
+    """The reproduction's options given before a command would be ignored: refuse them, in
+    one line naming the flag and what to use instead."""
+    for dest, flag in REPRODUCTION_FLAGS.items():
+        value = getattr(args, dest)
+        if value is None:
+            continue
+        given = flag if value is True else f"{flag} {value}"
+        hint = _COMMAND_FLAGS.get((args.command, flag), f"'{args.command}' has no {flag}")
+        raise UsageError(f"argument {given}: an option of the reproduction (vbi-cosim without a command), "
+                         f"not of '{args.command}'; {hint}")
 
 
 def cmd_plot(args):
@@ -229,6 +270,7 @@ def main(argv=None) -> int:
         args = parser.parse_args(sys.argv[1:] if argv is None else argv)
         if args.command is None:
             return cmd_reproduce(args)
+        check_reproduction_flags(args)
         if args.command == "sweep":
             from master.sweep import cmd_sweep
             return cmd_sweep(args)

@@ -19,6 +19,7 @@ import math
 import shutil
 import sys
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -27,13 +28,17 @@ from vbi_bridge.errors import ParameterError
 from .coupled import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
 from .coupling import make_accelerator
 
-__all__ = ["CosimSystem", "CosimState", "CouplingError", "SCHEMES"]
+__all__ = ["CosimSystem", "CosimState", "CouplingError", "CouplingStats", "SCHEMES", "BUILD_DIR", "solve_cosim",
+           "ensure_fmus", "bridge_parameters", "vehicle_parameters", "check_cosim_scenario"]
 
 SCHEMES = ("implicit", "gauss-seidel", "jacobi")
 EPS_STEP = 1e-9          # an instant is a macro step of this fraction: its O(EPS_STEP) difference
                          # from the monolithic solver's limit of a vanishing step stays below 1e-10
 BLOW_UP = 1e3            # contact forces beyond this many axle loads: the coupling diverged
 FMU_MODE = {AHEAD: 1, CONTACT: 1, GONE: 1, TYRE: 1, FLIGHT: 2, IMPACT: 3}
+#: The checkout's build folder: the FMUs (build/fmus/axlesN-modalM) and the lock workers take
+#: while they build them (master.sweep).
+BUILD_DIR = Path(__file__).resolve().parent.parent / "build"
 
 
 class CouplingError(RuntimeError):
@@ -200,17 +205,15 @@ def ensure_fmus(axles: int, out=None, modal: int = 50) -> dict:
     """Paths of the bridge (``axles`` axles, ``modal`` modal output slots) and vehicle FMUs,
     built if needed."""
     import importlib.util
-    from pathlib import Path
 
-    root = Path(__file__).resolve().parent.parent
-    script = root / "build_fmus.py"
+    script = BUILD_DIR.parent / "build_fmus.py"
     if not script.exists():
         raise RuntimeError("co-simulation needs the source checkout (build_fmus.py and fmus/): "
                            "install the project with 'pip install -e .'")
     spec = importlib.util.spec_from_file_location("build_fmus", script)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    out = Path(out) if out is not None else root / "build" / "fmus" / f"axles{axles}-modal{modal}"
+    out = Path(out) if out is not None else BUILD_DIR / "fmus" / f"axles{axles}-modal{modal}"
     return module.build(out, axles=axles, modal=modal)
 
 
@@ -254,7 +257,7 @@ def vehicle_parameters(scenario, vehicle) -> dict:
     return p
 
 
-def _check_cosim_scenario(scenario, scheme, allow_unstable):
+def check_cosim_scenario(scenario, scheme, allow_unstable):
     """The constructor's checks of a scenario against the co-simulation (for reconfigure)."""
     if scheme != "implicit" and scenario.contact == "rigid" and not allow_unstable:
         raise ParameterError("scheme", scheme, "an explicit scheme on rigid contact is the added-mass "
@@ -276,7 +279,7 @@ class CosimSystem:
             raise ParameterError("scheme", scheme, f"must be one of {', '.join(SCHEMES)}")
         if not (tol > 0 and np.isfinite(tol)):
             raise ParameterError("coupling_tol", tol, "must be a positive number")
-        _check_cosim_scenario(scenario, scheme, allow_unstable)
+        check_cosim_scenario(scenario, scheme, allow_unstable)
         self.scenario, self.scheme, self.tol, self.max_iter = scenario, scheme, tol, max_iter
         self.allow_unstable = allow_unstable      # for reconfigure
         self.acceleration = make_accelerator(acceleration)
@@ -359,7 +362,7 @@ class CosimSystem:
         if scenario.n_modes > self.n_modal:
             raise ParameterError("n_modes", scenario.n_modes, f"reconfigure: the bridge FMU has {self.n_modal} "
                                  "modal outputs; build a new CosimSystem")
-        _check_cosim_scenario(scenario, self.scheme, self.allow_unstable)
+        check_cosim_scenario(scenario, self.scheme, self.allow_unstable)
         for inst in self._fmus:
             inst.current = None          # no snapshot describes the FMU any more
             inst.fmu.reset()
@@ -390,6 +393,12 @@ class CosimSystem:
         for d in dirs:
             shutil.rmtree(d, ignore_errors=True)
         self._dirs = []
+
+    @property
+    def fmus(self) -> tuple:
+        """The FMU instances (fmpy FMU2Slave), the bridge first, then one per vehicle; empty
+        once closed."""
+        return tuple(inst.fmu for inst in self._fmus)
 
     def __enter__(self):
         return self

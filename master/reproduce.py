@@ -15,7 +15,7 @@ import numpy as np
 
 from .cosim import solve_cosim
 from .monolithic import solve
-from .results import _atomic_write, _jsonable
+from .results import atomic_write, jsonable
 from .scenario import paper_scenario
 
 __all__ = ["reproduce", "SWEEPS", "QUICK_SWEEPS"]
@@ -107,12 +107,12 @@ def reproduce(out="results", *, workers=1, progress=True, sweeps=None, figures=T
             summary["fig12_velocity"] = [imp["velocity"] | {"xi": imp["xi"]} for imp in r.impacts]
     path = os.path.join(out, "summary.json")
     summary["files"].append(path)
-    _atomic_write(path, json.dumps(_jsonable(summary), indent=1))
+    atomic_write(path, json.dumps(jsonable(summary), indent=1))
     if figures:   # drawn from the files just written, as `vbi-cosim plot` draws them
         from .figures import draw_all, read_results
         summary["files"][-1:-1] = draw_all(out, read_results(out))
-        _atomic_write(path, json.dumps(_jsonable(summary), indent=1))
-    return _jsonable(summary)
+        atomic_write(path, json.dumps(jsonable(summary), indent=1))
+    return jsonable(summary)
 
 
 def print_table(summary):

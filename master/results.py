@@ -12,7 +12,7 @@ from vbi_bridge.static import influence_lines
 
 from .coupled import TYRE
 
-__all__ = ["Result", "Recorder", "magnification"]
+__all__ = ["Result", "Recorder", "magnification", "describe", "jsonable", "atomic_write"]
 
 
 @dataclass
@@ -81,14 +81,14 @@ class Result:
             "wall_s": self.wall_s,
         }
         out.update(self.extra)
-        return _jsonable(out)
+        return jsonable(out)
 
     def write_json(self, path, *, full=False):
         """Summary (and with ``full`` the impact velocity distributions) as JSON, atomically."""
         data = self.summary()
         if full:
-            data["impacts"] = _jsonable(self.impacts)
-        _atomic_write(path, json.dumps(data, indent=2))
+            data["impacts"] = jsonable(self.impacts)
+        atomic_write(path, json.dumps(data, indent=2))
 
     def write_csv(self, path):
         """Histories as CSV: t, w_i, M_i per monitor, then pc_s, y1_s, y2_s, x_s, mode_s."""
@@ -99,16 +99,18 @@ class Result:
             cols.append(getattr(self, name))
         table = np.vstack(cols).T
         lines = [",".join(header)] + [",".join(repr(float(v)) for v in row) for row in table]
-        _atomic_write(path, "\n".join(lines) + "\n")
+        atomic_write(path, "\n".join(lines) + "\n")
 
 
-def _jsonable(obj):
+def jsonable(obj):
+    """``obj`` with numpy arrays and scalars as lists and Python numbers (non-finite floats as
+    None), ready for json.dumps."""
     if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
+        return {k: jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
+        return jsonable(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         value = float(obj)
         return value if math.isfinite(value) else None
@@ -119,7 +121,8 @@ def _jsonable(obj):
     return obj
 
 
-def _atomic_write(path, text):
+def atomic_write(path, text):
+    """Write ``text`` to ``path`` through a temporary file and os.replace (never half a file)."""
     tmp = f"{path}.tmp{os.getpid()}"
     with open(tmp, "w") as fh:
         fh.write(text)
@@ -216,7 +219,7 @@ class Recorder:
 def describe(scenario) -> dict:
     """JSON-able description of a Scenario."""
     rough = scenario.roughness.describe() if hasattr(scenario.roughness, "describe") else {"kind": "custom"}
-    return _jsonable(dict(
+    return jsonable(dict(
         name=scenario.name, spans=scenario.beam.spans, EI=scenario.beam.EI, rhoA=scenario.beam.rhoA,
         ends=[scenario.beam.left, scenario.beam.right], n_modes=scenario.n_modes, damping=scenario.damping,
         vehicles=[dict(M1=v.M1, M2=v.M2, k=v.k, c=v.c, offset=v.offset) for v in scenario.vehicles],

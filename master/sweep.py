@@ -3,6 +3,7 @@
     vbi-cosim sweep (--preset NAME | SCENARIO.toml) --alpha START:STOP:STEP [--recontact T ...]
                     [--solver cosim|monolithic] [--workers N] [--out DIR] [--resume] [--json]
                     [--executor process|dask --scheduler ADDRESS]
+    vbi-cosim sweep --resume --out DIR          # continue the sweep in DIR as it was started
 
 One run per (re-contact treatment, alpha).  For a preset, alpha is the paper's speed ratio
 (``paper_scenario(alpha)``); for a scenario file it sets the (initial) group speed
@@ -18,8 +19,9 @@ instantiation).
 Files in ``--out DIR`` (``NAME`` is ``sweep`` for the CLI):
 
 * ``NAME.jsonl`` -- the journal: a manifest line, then one line per finished run, appended
-  and fsync'ed as each result arrives.  It is what ``--resume`` reads: runs already in it
-  are skipped, a torn last line (a kill in mid-write) is dropped.
+  and fsync'ed as each result arrives.  It is what ``--resume`` reads: the manifest is the
+  sweep's settings (``spec_from_manifest``; settings given with ``--resume`` must equal
+  them), runs already in it are skipped, a torn last line (a kill in mid-write) is dropped.
 * ``NAME.csv`` -- the rows so far, sorted (treatment as given, then alpha), rewritten
   atomically (temporary file + os.replace) after every result.  It holds only
   deterministic columns, so a resumed sweep ends with the same file as an uninterrupted one.
@@ -40,6 +42,7 @@ import io
 import json
 import math
 import os
+import shlex
 import sys
 import threading
 import time
@@ -48,8 +51,8 @@ from pathlib import Path
 
 from .scenario import fundamental_frequency, speed_from_alpha
 
-__all__ = ["SweepSpec", "SweepError", "parse_alpha", "build_spec", "run_sweep", "run_job", "read_journal",
-           "CSV_FIELDS", "add_sweep_parser", "cmd_sweep", "EXECUTORS"]
+__all__ = ["SweepSpec", "SweepError", "parse_alpha", "build_spec", "spec_from_manifest", "run_sweep", "run_job",
+           "read_journal", "CSV_FIELDS", "add_sweep_parser", "cmd_sweep", "resume_command", "EXECUTORS"]
 
 EXECUTORS = ("process", "dask")
 CSV_FIELDS = ("alpha", "recontact", "Dd", "Dm", "min_contact_force_ratio", "n_separations", "n_impacts",
@@ -201,9 +204,31 @@ def build_spec(*, preset=None, path=None, alphas, treatments=None, solver=None, 
     return spec
 
 
+def spec_from_manifest(manifest, *, preset=None, path=None, alphas=None, treatments=None, solver=None,
+                       steps=None, n_modes=None) -> SweepSpec:
+    """The sweep a journal's manifest describes (``read_journal``), rebuilt by build_spec: what
+    ``--resume --out DIR`` continues.  A keyword given (not None) replaces the stored value
+    (the scenario is stored as a preset name or a file and its sha256), so that
+    ``run_sweep(spec, DIR, resume=True)`` refuses a sweep that differs and names the fields."""
+    if not isinstance(manifest, dict) or manifest.get("version") != JOURNAL_VERSION:
+        version = manifest.get("version") if isinstance(manifest, dict) else None
+        raise SweepError(f"argument --resume: the journal's version is {version!r}, this vbi-cosim reads "
+                         f"{JOURNAL_VERSION}; choose another --out")
+    if preset is None and path is None:
+        preset, path = manifest["source"].get("preset"), manifest["source"].get("file")
+    stored = manifest.get("overrides") or {}
+    if treatments is None:
+        treatments = [tuple(t.split(",")) if "," in t else t for t in manifest["treatments"]]
+    return build_spec(preset=preset, path=path, alphas=manifest["alphas"] if alphas is None else alphas,
+                      treatments=treatments, solver=solver or manifest["solver"],
+                      steps=stored.get("steps") if steps is None else steps,
+                      n_modes=stored.get("n_modes") if n_modes is None else n_modes,
+                      cosim=manifest.get("cosim") or None)
+
+
 def _check_for_cosim(scenario, cosim_kw):
-    from .cosim import _check_cosim_scenario, bridge_parameters
-    _check_cosim_scenario(scenario, cosim_kw.get("scheme", "implicit"), cosim_kw.get("allow_unstable", False))
+    from .cosim import bridge_parameters, check_cosim_scenario
+    check_cosim_scenario(scenario, cosim_kw.get("scheme", "implicit"), cosim_kw.get("allow_unstable", False))
     bridge_parameters(scenario)          # a roughness the bridge FMU cannot take raises
 
 
@@ -231,8 +256,8 @@ def _build_lock():
 
     try:
         import fcntl
-        from .cosim import __file__ as cosim_file
-        lock_path = Path(cosim_file).resolve().parent.parent / "build" / ".fmu-build.lock"
+        from .cosim import BUILD_DIR
+        lock_path = BUILD_DIR / ".fmu-build.lock"
         lock_path.parent.mkdir(parents=True, exist_ok=True)
         fh = open(lock_path, "a")
     except (ImportError, OSError):
@@ -363,7 +388,8 @@ def _execute(jobs, executor, workers, scheduler):
         try:
             from distributed import Client, as_completed
         except ImportError:
-            raise SweepError("--executor dask needs dask.distributed: pip install 'vbi-cosim[dask]'") from None
+            raise SweepError("argument --executor dask: needs dask.distributed, the 'dask' extra: pip install -e "
+                             "'.[dask]' in the checkout (e.g. .venv/bin/pip install -e '.[dask]')") from None
         if scheduler is None:
             raise SweepError("--executor dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
         own = not hasattr(scheduler, "map")
@@ -449,19 +475,47 @@ def read_journal(path):
 
 
 def _encode(obj) -> bytes:
-    from .results import _jsonable
-    return (json.dumps(_jsonable(obj), separators=(",", ":")) + "\n").encode()
+    from .results import jsonable
+    return (json.dumps(jsonable(obj), separators=(",", ":")) + "\n").encode()
 
 
 # -- the sweep ----------------------------------------------------------------------------------------
+#: The manifest's fields and the command-line flags that set them (for the resume error).
+_MANIFEST_FLAGS = {"source": "--preset / SCENARIO.toml", "alphas": "--alpha", "treatments": "--recontact",
+                   "solver": "--solver", "overrides": "--steps / --modes", "cosim": "the file's [solver]",
+                   "version": "journal version"}
+
+
+def _show(field, value):
+    if field == "alphas" and value:
+        return f"{len(value)} value(s) {min(value):g}..{max(value):g}"
+    if field == "treatments":
+        return " ".join(value)
+    if field == "source" and isinstance(value, dict):
+        return value.get("preset") or value.get("file")
+    return json.dumps(value)
+
+
+def _differences(stored, given) -> str:
+    """'alphas (--alpha): stored 26 value(s) 0.5..0.75, given 3 value(s) 0.5..0.7; ...'"""
+    fields = sorted(k for k in set(stored) | set(given) if stored.get(k) != given.get(k))
+    return "; ".join(f"{k} ({_MANIFEST_FLAGS.get(k, k)}): stored {_show(k, stored.get(k))}, "
+                     f"given {_show(k, given.get(k))}" for k in fields)
+
+
 def run_sweep(spec: SweepSpec, out=None, *, name="sweep", workers=2, executor="process", scheduler=None,
-              resume=False, overwrite=False, progress=True) -> dict:
+              resume=False, overwrite=False, progress=True, on_row=None) -> dict:
     """Run ``spec``; returns the summary (rows sorted as the CSV, ``status``, ``failed``).
 
     ``out`` None keeps everything in memory.  With files, an existing journal is an error
     unless ``resume`` (continue it: it must be the same sweep) or ``overwrite``.
     ``executor``: 'process' (``workers`` processes), 'dask' (``scheduler``: an address or a
-    distributed.Client) or 'inline' (this process)."""
+    distributed.Client) or 'inline' (this process).
+
+    ``on_row(key, row)``, if given, is called after each finished run is recorded (the
+    journal appended, the CSV rewritten), ``key`` = (treatment label, alpha); an exception
+    it raises (KeyboardInterrupt, ...) stops the sweep as an interruption does: the summary
+    says 'interrupted' and ``resume`` continues from the rows recorded."""
     start = time.perf_counter()
     manifest = spec.manifest()
     order = spec.keys()
@@ -473,13 +527,13 @@ def run_sweep(spec: SweepSpec, out=None, *, name="sweep", workers=2, executor="p
         paths = {kind: out / f"{name}.{kind}" for kind in ("csv", "jsonl", "json")}
         old_manifest, old_rows = read_journal(paths["jsonl"]) if paths["jsonl"].exists() else (None, {})
         if old_manifest is not None and not (resume or overwrite):
-            raise SweepError(f"argument --out: {out} already holds a sweep ({paths['jsonl'].name}); "
-                             "pass --resume to continue it, or choose another --out")
+            raise SweepError(f"argument --out: {out} already holds a sweep ({paths['jsonl'].name}); continue it "
+                             f"with: vbi-cosim sweep --resume --out {shlex.quote(str(out))}, or choose another --out")
         if resume and old_manifest is not None:
             if old_manifest != manifest:
-                diff = sorted(k for k in set(manifest) | set(old_manifest) if manifest.get(k) != old_manifest.get(k))
-                raise SweepError(f"argument --resume: {paths['jsonl']} holds another sweep "
-                                 f"(differs in {', '.join(diff)})")
+                raise SweepError(f"argument --resume: {paths['jsonl']} holds another sweep, differs in "
+                                 f"{_differences(old_manifest, manifest)}; continue it with: vbi-cosim sweep "
+                                 f"--resume --out {shlex.quote(str(out))}")
             wanted = set(order)
             rows = {k: v for k, v in old_rows.items() if k in wanted}
         else:
@@ -501,8 +555,9 @@ def run_sweep(spec: SweepSpec, out=None, *, name="sweep", workers=2, executor="p
         bar = tqdm(total=len(order), initial=len(order) - len(todo), file=sys.stderr, desc="sweep",
                    unit="run", leave=False, dynamic_ncols=True)
     status = "running"
+    results = _execute(jobs, executor, workers, scheduler)
     try:
-        for job, row in _execute(jobs, executor, workers, scheduler):
+        for job, row in results:
             key = (job["recontact"], float(job["alpha"]))
             if isinstance(row, BaseException):
                 failed.append(dict(alpha=key[1], recontact=key[0], error=f"{type(row).__name__}: {row}"))
@@ -516,10 +571,13 @@ def run_sweep(spec: SweepSpec, out=None, *, name="sweep", workers=2, executor="p
                 rows[key] = row
                 if out is not None:
                     _fsync_write(paths["csv"], _csv_text(rows, order).encode())
+                if on_row is not None:
+                    on_row(key, row)
             if bar is not None:
                 bar.update(1)
         status = "complete" if not failed else "incomplete"
     finally:
+        results.close()              # the pool shut down (runs under way finish, the rest cancelled)
         if bar is not None:
             bar.close()
         if journal is not None:
@@ -548,7 +606,7 @@ def _write_summary(paths, manifest, rows, order, status, failed, wall):
 # -- command line -----------------------------------------------------------------------------------------
 def add_sweep_parser(sub):
     """The ``sweep`` subcommand on the CLI's subparsers."""
-    from .cli import _positive_int as positive_int
+    from .cli import positive_int
     from .scenario import PRESETS, RECONTACT
 
     p = sub.add_parser(
@@ -558,12 +616,16 @@ def add_sweep_parser(sub):
         "read by --resume) and DIR/sweep.json (summary).  With --preset, alpha is the paper's speed ratio "
         "v pi/(omega_1 l); with SCENARIO.toml it sets the group's (initial) speed v = alpha omega_1 L / pi, "
         "omega_1 being the bridge's first natural frequency and L its longest span (put the file before "
-        "--recontact).  Exit code 0: all runs done; 1: a run failed or the solver stopped one (its row has "
-        "the error; runs that failed otherwise are retried by --resume); 2: bad input.")
+        "--recontact).  'vbi-cosim sweep --resume --out DIR' continues the sweep in DIR as it was started "
+        "(the journal holds its settings); settings given with --resume must be the stored ones.  "
+        "Exit code 0: all runs done; 1: a run failed or the solver stopped one (its row has "
+        "the error; runs that failed otherwise are retried by --resume); 2: bad input; 130: interrupted.")
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml", help="a scenario file (instead of --preset)")
-    p.add_argument("--preset", choices=PRESETS, default=None)
-    p.add_argument("--alpha", type=parse_alpha, required=True, metavar="START:STOP:STEP",
-                   help="speed ratios START, START+STEP, ... up to STOP (inclusive), e.g. 0.05:1:0.05")
+    p.add_argument("--preset", choices=PRESETS, default=None,
+                   help=f"a preset scenario ({', '.join(PRESETS)}), instead of SCENARIO.toml")
+    p.add_argument("--alpha", type=parse_alpha, default=None, metavar="START:STOP:STEP",
+                   help="speed ratios START, START+STEP, ... up to STOP (inclusive), e.g. 0.05:1:0.05 "
+                   "(required, except with --resume)")
     p.add_argument("--recontact", choices=RECONTACT, nargs="+", default=None, metavar="T",
                    help=f"re-contact treatment(s), one run per alpha each ({', '.join(RECONTACT)}; "
                    "default: the scenario's, 'impact' for a preset)")
@@ -576,36 +638,56 @@ def add_sweep_parser(sub):
     p.add_argument("--out", dest="sweep_out", default="sweep", metavar="DIR",
                    help="output folder (default sweep/)")
     p.add_argument("--resume", action="store_true",
-                   help="continue the sweep in DIR: runs already done are skipped")
+                   help="continue the sweep in DIR (its settings from DIR/sweep.jsonl): runs already done are "
+                   "skipped")
     p.add_argument("--json", action="store_true", help="print the summary (all rows) as JSON")
     p.add_argument("--executor", choices=EXECUTORS, default="process",
                    help="process (a local process pool, default) or dask (a dask.distributed cluster)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="dask scheduler address for --executor dask (e.g. tcp://10.0.0.1:8786)")
+                   help="dask scheduler address for --executor dask (e.g. tcp://127.0.0.1:8786)")
     return p
 
 
-def cmd_sweep(args) -> int:
+def resume_command(out) -> str:
+    """The command that continues the sweep in ``out``, as printed after an interruption."""
+    return f"vbi-cosim sweep --resume --out {shlex.quote(str(out))}"
+
+
+def cmd_sweep(args, *, on_row=None) -> int:
+    """``vbi-cosim sweep``; ``on_row`` as in run_sweep."""
     from .cli import UsageError
 
     if args.scenario is not None and args.preset is not None:
         raise UsageError("give --preset NAME or SCENARIO.toml, not both")
-    if args.scenario is None and args.preset is None:
-        raise UsageError("give a scenario: --preset NAME or SCENARIO.toml")
     if args.executor == "dask" and not args.scheduler:
         raise UsageError("argument --scheduler: --executor dask needs --scheduler ADDRESS")
     if args.executor != "dask" and args.scheduler:
-        raise UsageError("argument --scheduler: only with --executor dask")
-    workers = args.sweep_workers or getattr(args, "workers", None) or 2
+        raise UsageError(f"argument --scheduler {args.scheduler}: only with --executor dask")
+    out = args.sweep_out
+    journal = Path(out) / "sweep.jsonl"
+    given = dict(preset=args.preset, path=args.scenario, alphas=args.alpha, treatments=args.recontact,
+                 solver=args.solver, steps=args.steps, n_modes=args.modes)
     try:
-        spec = build_spec(preset=args.preset, path=args.scenario, alphas=args.alpha, treatments=args.recontact,
-                          solver=args.solver, steps=args.steps, n_modes=args.modes)
-        summary = run_sweep(spec, args.sweep_out, workers=workers, executor=args.executor,
-                            scheduler=args.scheduler, resume=args.resume)
+        manifest = read_journal(journal)[0] if args.resume else None
+        if manifest is not None:
+            spec = spec_from_manifest(manifest, **given)
+        else:
+            if args.scenario is None and args.preset is None:
+                raise UsageError("give a scenario: --preset NAME or SCENARIO.toml" + (
+                    f" (--resume: {journal} holds no sweep to continue)" if args.resume else ""))
+            if args.alpha is None:
+                raise UsageError("argument --alpha: required, START:STOP:STEP (e.g. 0.05:1:0.05)" + (
+                    f" (--resume: {journal} holds no sweep to continue)" if args.resume else ""))
+            spec = build_spec(**given)
+        summary = run_sweep(spec, out, workers=args.sweep_workers or 2, executor=args.executor,
+                            scheduler=args.scheduler, resume=args.resume, on_row=on_row)
     except SweepError as exc:
         raise UsageError(str(exc)) from None
     except KeyboardInterrupt:
-        print(f"vbi-cosim: sweep interrupted; continue it with --resume --out {args.sweep_out}", file=sys.stderr)
+        if journal.exists():
+            print(f"vbi-cosim: sweep interrupted; continue it with: {resume_command(out)}", file=sys.stderr)
+        else:
+            print("vbi-cosim: sweep interrupted before it started", file=sys.stderr)
         return 130
     if args.json:
         print(json.dumps(summary))
@@ -618,12 +700,12 @@ def cmd_sweep(args) -> int:
                 print(f"{row['alpha']:8.4g} {row['recontact']:>10} {row['Dd']:8.4f} {row['Dm']:8.4f} "
                       f"{row['min_contact_force_ratio']:9.4f} {row['n_separations']:4d}")
         print(f"{summary['n_done']}/{summary['n_runs']} runs in {summary['wall_s']:.1f} s; "
-              f"files in {args.sweep_out}/", file=sys.stderr)
+              f"files in {os.path.join(out, '')}", file=sys.stderr)
     for f in summary["failed"]:
         print(f"vbi-cosim: run alpha = {f['alpha']:g}, recontact = {f['recontact']} failed: {f['error']}",
               file=sys.stderr)
     if summary["failed"]:
-        print(f"vbi-cosim: {len(summary['failed'])} run(s) not done; retry them with --resume "
-              f"--out {args.sweep_out}", file=sys.stderr)
+        print(f"vbi-cosim: {len(summary['failed'])} run(s) not done; retry them with: {resume_command(out)}",
+              file=sys.stderr)
         return 1
     return 1 if summary["n_solver_errors"] else 0

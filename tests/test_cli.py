@@ -1,14 +1,18 @@
 """The command line: JSON contracts and the bad-input contract (exit 2, one line)."""
+import ast
 import json
 import math
+import re
+import shlex
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from master.cli import main
+from master.cli import build_parser, check_reproduction_flags, main
 from master.cosim import solve_cosim
 from master.scenario import paper_scenario
 
@@ -150,3 +154,155 @@ def test_entry_point_exit_code():
     proc = subprocess.run([sys.executable, "-m", "master", "run", "--alpha", "-2"], capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "alpha" in proc.stderr
+
+
+# -- the reproduction's options and the commands' ----------------------------------------------
+@pytest.mark.parametrize("args, message", [
+    (["--out", "{tmp}/x", "run", "--preset", "paper-smooth"],
+     "argument --out {tmp}/x: an option of the reproduction (vbi-cosim without a command), not of 'run'; "
+     "'run' writes the histories with --csv PATH"),
+    (["--solver", "monolithic", "run"],
+     "argument --solver monolithic: an option of the reproduction (vbi-cosim without a command), not of 'run'; "
+     "give it after the command: vbi-cosim run ... --solver NAME"),
+    (["--out", "{tmp}/x", "sweep", "--preset", "paper-smooth", "--alpha", "0.1:0.2:0.1"],
+     "argument --out {tmp}/x: an option of the reproduction (vbi-cosim without a command), not of 'sweep'; "
+     "give it after the command: vbi-cosim sweep ... --out DIR"),
+    (["--workers", "3", "sweep", "--resume", "--out", "{tmp}/x"],
+     "argument --workers 3: an option of the reproduction (vbi-cosim without a command), not of 'sweep'; "
+     "give it after the command: vbi-cosim sweep ... --workers N"),
+    (["--quick", "modes", "--spans", "10"],
+     "argument --quick: an option of the reproduction (vbi-cosim without a command), not of 'modes'; "
+     "'modes' has no --quick"),
+    (["--out", "{tmp}/x", "plot", "{tmp}"],
+     "argument --out {tmp}/x: an option of the reproduction (vbi-cosim without a command), not of 'plot'; "
+     "'plot' writes into RESULT_DIR or --dest DIR"),
+])
+def test_reproduction_options_before_a_command_are_refused(capsys, tmp_path, args, message):
+    """`vbi-cosim --out X run ...` used to ignore --out: now exit 2, one line naming the flag
+    and its value, and nothing written."""
+    code, out, err = run_cli(capsys, *[a.replace("{tmp}", str(tmp_path)) for a in args])
+    assert (code, out) == (2, "")
+    assert err == f"vbi-cosim: error: {message.replace('{tmp}', str(tmp_path))}\n"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_run_csv_is_where_run_writes(capsys, tmp_path):
+    """The option 'run' has instead: --csv writes the histories there."""
+    path = tmp_path / "h.csv"
+    code, out, _ = run_cli(capsys, "run", "--preset", "paper-smooth", "--alpha", "0.3", "--solver", "monolithic",
+                           "--steps", "50", "--csv", str(path), "--json")
+    assert code == 0 and json.loads(out)["n_steps"] >= 50
+    from master.monolithic import solve
+    solve(paper_scenario(0.3, steps=50)).write_csv(tmp_path / "direct.csv")
+    assert path.read_text() == (tmp_path / "direct.csv").read_text()
+
+
+# -- help ----------------------------------------------------------------------------------------
+COMMANDS = ([], ["modes"], ["run"], ["plot"], ["sweep"])
+
+
+def help_entries(capsys, monkeypatch, command):
+    """{option or positional: its help text} as ``vbi-cosim COMMAND --help`` prints them."""
+    monkeypatch.setenv("COLUMNS", "100")
+    with pytest.raises(SystemExit) as exc:
+        main([*command, "--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    entries, current = {}, None
+    for line in text.splitlines():
+        if re.match(r"^  \S", line):                   # '  --flag ARG    help' or '  --flag ARG' alone
+            name, *rest = re.split(r"\s{2,}", line.strip(), maxsplit=1)
+            current = name
+            entries[name] = rest[0] if rest else ""
+        elif current is not None and re.match(r"^ {3,}\S", line):
+            entries[current] = f"{entries[current]} {line.strip()}".strip()   # help on the next lines
+        else:
+            current = None                              # a blank line, a section title
+    return text, entries
+
+
+@pytest.mark.parametrize("command", COMMANDS, ids=lambda c: " ".join(c) or "reproduction")
+def test_every_option_of_every_command_has_help(capsys, monkeypatch, command):
+    text, entries = help_entries(capsys, monkeypatch, command)
+    assert "-h, --help" in entries and len(entries) >= 3, text
+    assert [name for name, help in entries.items() if not help] == [], text
+
+
+def test_help_of_integrator_and_the_reproductions_folders(capsys, monkeypatch):
+    _, run = help_entries(capsys, monkeypatch, ["run"])
+    (integrator,) = [h for name, h in run.items() if name.startswith("--integrator")]
+    assert integrator == ("time integration: wilson (Wilson-theta, theta from --theta, default) or newmark "
+                          "(average acceleration)")
+    _, top = help_entries(capsys, monkeypatch, [])
+    assert top["--out DIR"] == ("output folder of the reproduction (default results/ with --solver cosim, "
+                                "results-monolithic/ with --solver monolithic); its files are replaced")
+
+
+# -- the README's commands -------------------------------------------------------------------------
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def readme_commands():
+    """Every ``vbi-cosim ...`` line of the README's bash blocks (continuations joined)."""
+    blocks = re.findall(r"```bash\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    lines = [line for block in blocks for line in block.replace("\\\n", " ").splitlines()]
+    return [words[1:] for words in map(lambda line: shlex.split(line, comments=True), lines)
+            if words[:1] == ["vbi-cosim"]]
+
+
+def test_readme_says_how_to_reach_the_command():
+    text = (ROOT / "README.md").read_text()
+    using = text[text.index("## Using it"):]
+    assert "`. .venv/bin/activate`" in using and "`.venv/bin/vbi-cosim`" in using
+    assert re.search(r"```bash\n\. \.venv/bin/activate\n", using)
+    assert len(readme_commands()) == 13
+
+
+@pytest.mark.parametrize("words", readme_commands(), ids=lambda w: " ".join(w) or "reproduction")
+def test_readme_commands_parse(words):
+    """Each README command is one this CLI takes (the runs themselves are the other tests')."""
+    args = build_parser().parse_args(words)
+    if args.command is not None:
+        check_reproduction_flags(args)
+    scenario = getattr(args, "scenario", None)
+    assert scenario is None or (ROOT / scenario).is_file()
+
+
+# -- no private name across modules ----------------------------------------------------------------
+PROJECT = ("master", "vbi_bridge", "vbi_vehicle")
+
+
+def private_imports(path):
+    """'path: from M import _name' and 'path: M._name' for the project's modules M."""
+    tree = ast.parse(path.read_text())
+    rel = path.relative_to(ROOT).as_posix()
+    modules, found = set(), []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").split(".")[0] in PROJECT):
+            source = "." * node.level + (node.module or "")
+            for alias in node.names:
+                if alias.name.startswith("_"):
+                    found.append(f"{rel}: from {source} import {alias.name}")
+                elif node.module in PROJECT:                  # from master import sweep
+                    modules.add(alias.asname or alias.name)
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.split(".")[0] in PROJECT:
+                    modules.add(alias.asname or alias.name)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.endswith("__"):
+            try:
+                base = ast.unparse(node.value)
+            except Exception:   # noqa: BLE001
+                continue
+            if base in modules:
+                found.append(f"{rel}: {base}.{node.attr}")
+    return found
+
+
+def test_no_private_name_is_imported_from_another_module():
+    files = [*ROOT.glob("master/*.py"), *ROOT.glob("tests/*.py"), *ROOT.glob("benchmarks/*.py"),
+             ROOT / "build_fmus.py", *(p for p in ROOT.glob("fmus/**/*.py") if not p.is_symlink())]
+    found = sorted(f for path in files for f in private_imports(path))
+    assert len(files) > 40
+    assert found == [], found

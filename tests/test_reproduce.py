@@ -148,3 +148,39 @@ def test_plot_bad_folder_is_one_line(tmp_path, capsys):
     assert main(["plot", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "fig05-08_smooth.csv" in err[0]
+
+
+def test_the_monolithic_reproduction_keeps_the_cosim_results(tmp_path, monkeypatch, capsys):
+    """`vbi-cosim --solver monolithic` writes into results-monolithic/, not over results/."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "summary.json").write_text('{"solver": "cosim"}')
+    assert main(["--solver", "monolithic", "--quick", "--workers", "1"]) == 0
+    out, err = capsys.readouterr()
+    assert [p.name for p in (tmp_path / "results").iterdir()] == ["summary.json"]
+    assert (tmp_path / "results" / "summary.json").read_text() == '{"solver": "cosim"}'
+    folder = tmp_path / "results-monolithic"
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["solver"] == "monolithic"
+    assert {os.path.basename(f) for f in summary["files"]} == {p.name for p in folder.iterdir()}
+    assert set(FIGURES) <= {p.name for p in folder.iterdir()}
+    assert err.splitlines()[0] == ("Reproducing Cheng et al. (1999), section 3, with the monolithic solver, "
+                                   "into results-monolithic/ ...")
+    assert out.endswith(f"\nwrote {len(summary['files'])} files into results-monolithic/\n")
+
+
+@pytest.mark.parametrize("args, folder, solver", [
+    ([], "results", "cosim"),
+    (["--solver", "cosim"], "results", "cosim"),
+    (["--solver", "monolithic"], "results-monolithic", "monolithic"),
+    (["--solver", "monolithic", "--out", "results"], "results", "monolithic"),   # asked for: replaced
+])
+def test_the_reproductions_folder_per_solver(monkeypatch, capsys, args, folder, solver):
+    import master.reproduce
+
+    calls = []
+    monkeypatch.setattr(master.reproduce, "reproduce",
+                        lambda out, **kw: calls.append((out, kw)) or {"sweeps": {}, "files": []})
+    assert main(args) == 0
+    assert calls == [(folder, dict(workers=2, quick=False, solver=solver))]
+    assert capsys.readouterr().out == f"\nwrote 0 files into {folder}/\n"

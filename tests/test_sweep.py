@@ -2,6 +2,7 @@
 dask, FMU instances reused between runs (CosimSystem.reconfigure), bad --alpha."""
 import json
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -10,11 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from master.cli import main
+from master.cli import build_parser, main
 from master.cosim import CosimSystem, solve_cosim
 from master.monolithic import solve
 from master.scenario import paper_scenario
-from master.sweep import CSV_FIELDS, build_spec, parse_alpha, read_journal, run_sweep
+from master.sweep import (CSV_FIELDS, SweepError, build_spec, cmd_sweep, parse_alpha, read_journal, run_sweep,
+                          spec_from_manifest)
 from vbi_bridge.errors import ParameterError
 from vbi_vehicle.vehicle import Vehicle
 
@@ -73,22 +75,36 @@ def test_other_usage_errors_exit_2(capsys, tmp_path, args, names):
 
 
 # -- interruption and resume ---------------------------------------------------------------------
-# The CLI with a hook around master.sweep._execute (the generator run_sweep takes its results
-# from): when the (N+1)-th result comes, N rows are in the journal and the CSV, and the
-# process kills itself and its pool workers (its own process group) with SIGKILL: no
-# ``finally``, no summary, runs still under way in the workers.  No clock decides when.
+# The CLI's sweep (cmd_sweep) with run_sweep's on_row hook, called once a row is in the journal
+# and the CSV: after the N-th row the process kills itself and its pool workers (its own
+# process group) with SIGKILL: no ``finally``, no summary, runs still under way in the
+# workers.  No clock decides when.
 KILL_AFTER = """
 import os, signal, sys
-import master.sweep as sweep
-n_rows, execute = int(sys.argv[1]), sweep._execute
-def cut(*args, **kw):
-    for k, item in enumerate(execute(*args, **kw)):
-        if k == n_rows:
-            os.killpg(os.getpgrp(), signal.SIGKILL)
-        yield item
-sweep._execute = cut
-from master.cli import main
-sys.exit(main(sys.argv[2:]))
+from master.cli import build_parser
+from master.sweep import cmd_sweep
+n_rows, seen = int(sys.argv[1]), []
+def kill(key, row):
+    seen.append(key)
+    if len(seen) == n_rows:
+        os.killpg(os.getpgrp(), signal.SIGKILL)
+sys.exit(cmd_sweep(build_parser().parse_args(sys.argv[2:]), on_row=kill))
+"""
+# The same with Ctrl-C: SIGINT to this process after the N-th row (the handler Python has in
+# a terminal, even if this test runs where SIGINT is ignored), so the sweep stops as a user
+# stops it and prints how to continue.
+INTERRUPT_AFTER = """
+import os, signal, sys, time
+from master.cli import build_parser
+from master.sweep import cmd_sweep
+signal.signal(signal.SIGINT, signal.default_int_handler)
+n_rows, seen = int(sys.argv[1]), []
+def interrupt(key, row):
+    seen.append(key)
+    if len(seen) == n_rows:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(60)                      # never reached the end of: KeyboardInterrupt
+sys.exit(cmd_sweep(build_parser().parse_args(sys.argv[2:]), on_row=interrupt))
 """
 N_CUT = 5
 
@@ -164,12 +180,144 @@ def test_resume_checks_it_is_the_same_sweep(tmp_path, capsys):
     base = ["sweep", "--preset", "paper-smooth", "--recontact", "ignore", "--solver", "monolithic",
             "--out", str(out)]
     assert main([*base, "--alpha", "0.2:0.3:0.1"]) == 2                 # no --resume: refuses to overwrite
-    assert "--out" in capsys.readouterr().err
+    assert capsys.readouterr().err == (f"vbi-cosim: error: argument --out: {out} already holds a sweep (sweep.jsonl); "
+                                       f"continue it with: vbi-cosim sweep --resume --out {out}, or choose another "
+                                       "--out\n")
     assert main([*base, "--alpha", "0.2:0.4:0.1", "--resume"]) == 2     # another sweep
     err = capsys.readouterr().err
     assert "--resume" in err and "alphas" in err
     again = run_sweep(spec, out, executor="inline", resume=True, progress=False)   # done: nothing to run
     assert again["rows"] == first["rows"] and (out / "sweep.csv").read_text() == csv_text
+
+
+# The README's sweep ("vbi-cosim sweep --preset paper-rough --alpha 0.5:0.75:0.01 --recontact ignore
+# no-impact impact --workers 2 --out sweep/"), on a coarser alpha grid with the quick solver
+README_SWEEP = ["sweep", "--preset", "paper-rough", "--alpha", "0.5:0.75:0.05", "--recontact", "ignore", "no-impact",
+                "impact", "--workers", "2", "--solver", "monolithic", "--steps", str(STEPS)]
+README_RUNS = 18
+
+
+@pytest.fixture(scope="module")
+def readme_reference(tmp_path_factory):
+    """The README sweep, uninterrupted: its CSV."""
+    out = tmp_path_factory.mktemp("readme") / "sweep"
+    spec = build_spec(preset="paper-rough", alphas=parse_alpha("0.5:0.75:0.05"),
+                      treatments=["ignore", "no-impact", "impact"], solver="monolithic", steps=STEPS)
+    assert run_sweep(spec, out, executor="inline", progress=False)["status"] == "complete"
+    return (out / "sweep.csv").read_text()
+
+
+def stop_after(n):
+    """on_row hook: Ctrl-C (KeyboardInterrupt) once the n-th row is recorded."""
+    seen = []
+
+    def hook(key, row):
+        seen.append(key)
+        if len(seen) == n:
+            raise KeyboardInterrupt
+    return hook
+
+
+@pytest.mark.parametrize("resume", [
+    ["sweep", "--preset", "paper-rough", "--alpha", "0.5:0.75:0.05", "--out", "{out}", "--resume"],  # the README's
+    ["sweep", "--resume", "--out", "{out}"],                                                          # the spec stored
+])
+def test_an_interrupted_sweep_resumes_without_repeating_its_spec(tmp_path, capsys, readme_reference, resume):
+    out = str(tmp_path / "sweep")
+    assert cmd_sweep(build_parser().parse_args([*README_SWEEP, "--out", out]), on_row=stop_after(N_CUT)) == 130
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"vbi-cosim: sweep interrupted; continue it with: vbi-cosim sweep --resume --out {out}")
+    _, done = read_journal(tmp_path / "sweep" / "sweep.jsonl")
+    assert len(done) == N_CUT
+    assert json.loads((tmp_path / "sweep" / "sweep.json").read_text())["status"] == "interrupted"
+    # the treatments, solver and steps come from the journal: the run is the README sweep's
+    assert main([a.replace("{out}", out) for a in resume]) == 0, capsys.readouterr().err
+    assert (tmp_path / "sweep" / "sweep.csv").read_text() == readme_reference
+    assert len(journal_lines(tmp_path / "sweep" / "sweep.jsonl")) == 1 + README_RUNS   # none run twice
+    assert json.loads((tmp_path / "sweep" / "sweep.json").read_text())["status"] == "complete"
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--recontact", "impact"], "treatments (--recontact): stored ignore no-impact impact, given impact"),
+    (["--alpha", "0.5:0.7:0.1"], "alphas (--alpha): stored 6 value(s) 0.5..0.75, given 3 value(s) 0.5..0.7"),
+    (["--steps", "50"], 'overrides (--steps / --modes): stored {"steps": 100}, given {"steps": 50}'),
+    (["--solver", "cosim"], 'solver (--solver): stored "monolithic", given "cosim"'),
+    (["--preset", "paper-smooth"], "source (--preset / SCENARIO.toml): stored paper-rough, given paper-smooth"),
+])
+def test_resume_with_another_spec_names_what_differs(tmp_path, capsys, extra, message):
+    out = tmp_path / "sweep"
+    spec = build_spec(preset="paper-rough", alphas=parse_alpha("0.5:0.75:0.05"), treatments=["ignore", "no-impact",
+                      "impact"], solver="monolithic", steps=STEPS)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, out, executor="inline", progress=False, on_row=stop_after(2))
+    assert json.loads((out / "sweep.json").read_text())["status"] == "interrupted"
+    capsys.readouterr()
+    journal = (out / "sweep.jsonl").read_bytes()
+    assert main(["sweep", "--resume", "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"vbi-cosim: error: argument --resume: {out / 'sweep.jsonl'} holds another sweep, differs in "
+                   f"{message}; continue it with: vbi-cosim sweep --resume --out {out}\n")
+    assert (out / "sweep.jsonl").read_bytes() == journal                     # untouched
+
+
+def test_resume_of_nothing_and_spec_from_manifest(tmp_path, capsys):
+    assert main(["sweep", "--resume", "--out", str(tmp_path / "none")]) == 2
+    assert capsys.readouterr().err == ("vbi-cosim: error: give a scenario: --preset NAME or SCENARIO.toml (--resume: "
+                                       f"{tmp_path / 'none' / 'sweep.jsonl'} holds no sweep to continue)\n")
+    assert not (tmp_path / "none").exists()
+    assert main(["sweep", "--preset", "paper-rough", "--out", str(tmp_path / "none")]) == 2
+    assert capsys.readouterr().err == ("vbi-cosim: error: argument --alpha: required, START:STOP:STEP "
+                                       "(e.g. 0.05:1:0.05)\n")
+    # a scenario file's sweep, per-vehicle treatments included, is rebuilt from its manifest
+    path = ROOT / "examples" / "highway_3span_iso_c.toml"          # three vehicles
+    spec = build_spec(path=path, alphas=(0.1, 0.2), treatments=["no-impact", ("impact", "ignore", "no-impact")],
+                      solver="monolithic", steps=STEPS)
+    again = spec_from_manifest(json.loads(json.dumps(spec.manifest())))
+    assert again == spec and again.treatments == ("no-impact", ("impact", "ignore", "no-impact"))
+    assert again.keys() == spec.keys() == [("no-impact", 0.1), ("no-impact", 0.2), ("impact,ignore,no-impact", 0.1),
+                                           ("impact,ignore,no-impact", 0.2)]
+    with pytest.raises(SweepError, match="version"):
+        spec_from_manifest({**spec.manifest(), "version": 99})
+
+
+def test_the_interrupt_hint_is_a_command_that_continues_the_sweep(tmp_path, readme_reference):
+    """Ctrl-C (SIGINT) in a sweep of the process pool: exit code 130, and the last line's
+    command, run as printed (a shell, the venv's bin on PATH, the same folder), ends the sweep."""
+    proc = subprocess.run([sys.executable, "-c", INTERRUPT_AFTER, str(N_CUT), *README_SWEEP, "--out", "sweep/"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 130, proc.stderr
+    last = proc.stderr.splitlines()[-1]
+    prefix = "vbi-cosim: sweep interrupted; continue it with: "
+    assert last == prefix + "vbi-cosim sweep --resume --out sweep/"
+    _, done = read_journal(tmp_path / "sweep" / "sweep.jsonl")
+    assert len(done) == N_CUT
+    bindir = Path(sys.executable).parent
+    assert (bindir / "vbi-cosim").is_file(), "the console script (pip install -e .)"
+    env = {**os.environ, "PATH": f"{bindir}{os.pathsep}{os.environ.get('PATH', '')}"}
+    command = last[len(prefix):]
+    assert shlex.split(command)[0] == "vbi-cosim"
+    res = subprocess.run(command, shell=True, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "sweep" / "sweep.csv").read_text() == readme_reference
+    assert len(journal_lines(tmp_path / "sweep" / "sweep.jsonl")) == 1 + README_RUNS
+
+
+def test_the_dask_extra_installs_from_a_checkout(monkeypatch):
+    """The README's install line names an extra pyproject.toml has, and a sweep on dask without
+    dask.distributed says that line."""
+    try:
+        import tomllib
+    except ImportError:   # Python 3.10
+        import tomli as tomllib
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    assert [d.split(">")[0] for d in extras["dask"]] == ["distributed"]
+    assert ".venv/bin/pip install -e '.[dask]'" in (ROOT / "README.md").read_text()
+    monkeypatch.setitem(sys.modules, "distributed", None)           # as if not installed
+    spec = build_spec(preset="paper-smooth", alphas=(0.3,), solver="monolithic")
+    with pytest.raises(SweepError) as exc:
+        run_sweep(spec, None, executor="dask", scheduler="tcp://127.0.0.1:1", progress=False)
+    assert str(exc.value) == ("argument --executor dask: needs dask.distributed, the 'dask' extra: pip install -e "
+                              "'.[dask]' in the checkout (e.g. .venv/bin/pip install -e '.[dask]')")
 
 
 # -- dask -----------------------------------------------------------------------------------------
@@ -222,11 +370,11 @@ def test_reconfigure_keeps_the_instances_and_refuses_another_fleet():
     sc = paper_scenario(0.4, rough=True, recontact="no-impact", steps=60)
     other = paper_scenario(0.3, recontact="no-impact", steps=60)
     with CosimSystem(sc) as system:
-        instances, n_path = [inst.fmu for inst in system._fmus], len(sys.path)
+        instances, n_path = system.fmus, len(sys.path)
         first = solve(sc, system=system)
         system.reconfigure(other)
         second = solve(other, system=system)
-        assert [inst.fmu for inst in system._fmus] == instances and len(sys.path) == n_path
+        assert system.fmus == instances and len(instances) == 2 and len(sys.path) == n_path
         v = other.vehicles[0]
         two = other.with_(vehicles=(v, Vehicle(v.M1, v.M2, v.k, v.c, 5.0)))
         with pytest.raises(ParameterError, match="vehicles"):

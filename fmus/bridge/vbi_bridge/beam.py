@@ -17,7 +17,7 @@ import numpy as np
 from .errors import ParameterError
 
 __all__ = ["END_CONDITIONS", "Beam", "dynamic_stiffness", "clamped_member_count",
-           "count_below", "natural_frequencies", "MAX_FREQUENCIES"]
+           "count_below", "natural_frequencies", "free_dofs", "MAX_FREQUENCIES"]
 
 END_CONDITIONS = ("pinned", "clamped", "free")
 MAX_FREQUENCIES = 100_000   # natural_frequencies(beam, n): n at most this (~20 s)
@@ -196,7 +196,7 @@ class Beam:
         return span, x - nodes[span]
 
 
-def _free_dofs(beam):
+def free_dofs(beam):
     """Mask over the 2(n_s+1) nodal DOFs (w_0, theta_0, w_1, ...) that are not constrained."""
     keep = np.ones(2 * (beam.n_spans + 1), dtype=bool)
     keep[2:-2:2] = False  # inner supports: w = 0
@@ -233,7 +233,7 @@ def _assemble(beam, omega):
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     F, _, _ = _frequency_functions(_lambdas(beam, omega))  # (K, n_s, 6)
     d = _elements(beam, F)
-    keep = _free_dofs(beam)
+    keep = free_dofs(beam)
     full = np.zeros((omega.size, keep.size, keep.size))
     for j in range(beam.n_spans):
         full[:, 2 * j:2 * j + 4, 2 * j:2 * j + 4] += d[:, j]
@@ -266,7 +266,7 @@ def _count(beam, omega):
     whole, half = _elements(beam, F1), _elements(beam, F2, 0.5)
     # extended nodes 0..2 n_s: even = supports/joints, odd = mid-span nodes (always free)
     keep = np.ones(2 * (2 * n_s + 1), dtype=bool)
-    free = _free_dofs(beam)
+    free = free_dofs(beam)
     keep[0::4], keep[1::4] = free[0::2], free[1::2]  # original node j is extended node 2j
     D = np.zeros((K, keep.size, keep.size))
     eye = np.eye(2)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .beam import Beam, _free_dofs
+from .beam import Beam, free_dofs
 from .errors import ParameterError
 
 __all__ = ["influence_lines", "static_response"]
@@ -42,7 +42,7 @@ def _stiffness(beam):
         k = EI / l ** 3 * np.array([[12, 6 * l, -12, 6 * l], [6 * l, 4 * l * l, -6 * l, 2 * l * l],
                                     [-12, -6 * l, 12, -6 * l], [6 * l, 2 * l * l, -6 * l, 4 * l * l]])
         K[2 * j:2 * j + 4, 2 * j:2 * j + 4] += k
-    keep = _free_dofs(beam)
+    keep = free_dofs(beam)
     return K[np.ix_(keep, keep)], keep
 
 
