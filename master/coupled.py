@@ -17,16 +17,28 @@ force; a wheel in the impact phase carries the prescribed pulse.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from enum import IntEnum
 
 import numpy as np
 
 from vbi_bridge.bridge import ModalBridge
 from vbi_vehicle.vehicle import contact_force, step_contact, step_free
 
-__all__ = ["AHEAD", "CONTACT", "FLIGHT", "IMPACT", "GONE", "TYRE", "MODE_NAMES", "State", "CoupledSystem"]
+__all__ = ["Mode", "AHEAD", "CONTACT", "FLIGHT", "IMPACT", "GONE", "TYRE", "State", "CoupledSystem"]
 
-AHEAD, CONTACT, FLIGHT, IMPACT, GONE, TYRE = range(6)
-MODE_NAMES = ("ahead", "contact", "flight", "impact", "gone", "tyre")
+
+class Mode(IntEnum):
+    """What a vehicle is doing (``State.mode``, the Result's ``mode`` histories)."""
+
+    AHEAD = 0     # not yet on the bridge
+    CONTACT = 1   # rigid contact: the wheel rides the deck (p_c is an unknown)
+    FLIGHT = 2    # separated: free flight under gravity
+    IMPACT = 3    # re-contact: the matched impact pulse acts
+    GONE = 4      # past the far end
+    TYRE = 5      # compliant contact: the wheel on its tyre (separates by itself)
+
+
+AHEAD, CONTACT, FLIGHT, IMPACT, GONE, TYRE = Mode
 MAX_NEWTON, NEWTON_TOL = 50, 1e-12
 
 
@@ -40,7 +52,7 @@ class State:
     u, ud : (N,) deck surface under each wheel on the bridge and its total rate.
     F : (N,) upward force of the deck on each wheel (N): p_c in contact, the pulse in
         impact, 0 in flight and off the bridge.
-    mode : (N,) int, one of AHEAD, CONTACT, FLIGHT, IMPACT, GONE.
+    mode : (N,) int, a Mode.
     pulses : (N,) impact pulse of each wheel in the impact phase, else None.
     """
 

@@ -55,13 +55,6 @@ def run_sweep(rough, alphas, treatments, workers=1, progress=True, *, solver="mo
     return [{k: row[k] for k in ROW_FIELDS} for row in summary["rows"]]
 
 
-def _bar(iterable, total, enabled):
-    if not enabled:
-        return iterable
-    from tqdm import tqdm
-    return tqdm(iterable, total=total, file=__import__("sys").stderr, leave=False)
-
-
 def write_sweep_csv(path, rows):
     fields = ["alpha", "recontact", "Dd", "Dm", "min_contact_force_ratio", "n_separations", "n_impacts",
               "separations"]

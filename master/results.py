@@ -10,7 +10,7 @@ import numpy as np
 
 from vbi_bridge.static import influence_lines
 
-from .coupled import TYRE
+from .coupled import AHEAD, GONE, TYRE
 
 __all__ = ["Result", "Recorder", "magnification", "describe", "jsonable", "atomic_write"]
 
@@ -21,7 +21,7 @@ class Result:
 
     t : (K,) s.  w, M : (n_mon, K) deflection (m, upward) and sagging moment (N m) at
     ``monitors`` (m).  pc, y1, y2, x : (N, K) contact force (N), wheel and body motion (m),
-    position (m) per vehicle; mode : (N, K) int (see coupled.MODE_NAMES).
+    position (m) per vehicle; mode : (N, K) int (see coupled.Mode).
     q, qd : (n, K) modal co-ordinates (m) and their rates (m/s) of the accepted states,
     w(x, t) = sum_j Phi_j(x) q_j(t) with the shapes of vbi_bridge.modes (dimensionless,
     each of modal mass half the bridge mass: sin(j pi x / l) on one simple span).
@@ -204,7 +204,7 @@ class Recorder:
         crossing_time = float(sysm.t_leave.max())
         Dd_p, Dm_p, sw, sM = magnification(sysm.beam, sysm.monitors, sysm.weight,
                                            sysm.fleet.offset, sysm.speed, t, w, M, crossing_time)
-        on = (mode != 0) & (mode != 4) & (t[None, :] <= crossing_time)
+        on = (mode != AHEAD) & (mode != GONE) & (t[None, :] <= crossing_time)
         ratio = np.where(on, F / sysm.weight[:, None], np.inf)
         return Result(t=t, w=w, M=M, pc=F, y1=y1, y2=y2, x=x, mode=mode,
                       monitors=np.asarray(sysm.monitors), crossing_time=crossing_time,

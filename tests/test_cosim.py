@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from master.coupled import FLIGHT
 from master.cosim import CosimSystem, CouplingError, solve_cosim
 from master.impact import ImpactSettings
 from master.monolithic import SolverError, solve
@@ -150,7 +151,7 @@ def test_event_location_through_the_fmus():
     offgrid = [abs(s["t_start"] / h - round(s["t_start"] / h)) for s in co.separations]
     assert min(offgrid) > 1e-3     # located inside macro steps, not at their ends
     # the recorded contact force: 0 in flight, tensile nowhere
-    flying = co.mode[0] == 2
+    flying = co.mode[0] == FLIGHT
     assert flying.any() and np.all(co.pc[0, flying] == 0.0) and co.min_contact_force_ratio > -1e-6
 
 

@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from master.coupled import CONTACT, FLIGHT, CoupledSystem
+from master.coupled import AHEAD, CONTACT, FLIGHT, GONE, CoupledSystem
 from master.monolithic import solve
 from master.scenario import Scenario, paper_scenario
 from vbi_bridge.beam import Beam
@@ -259,10 +259,10 @@ def test_convoy_enters_and_leaves_in_order():
     assert t_in[1] < t_out[0]                                 # both on the bridge for a while
     for s in range(2):
         on = np.flatnonzero(r.mode[s] == CONTACT)
-        enter, leave = on[0], np.flatnonzero(r.mode[s] == 4)[0]
+        enter, leave = on[0], np.flatnonzero(r.mode[s] == GONE)[0]
         assert r.t[enter] == pytest.approx(t_in[s], abs=1e-12)
         assert r.t[leave] == pytest.approx(t_out[s], abs=1e-12) and r.t[on[-1]] == r.t[leave]
-        assert np.all(r.mode[s, :enter] == 0) and np.all(r.mode[s, leave:] == 4)
+        assert np.all(r.mode[s, :enter] == AHEAD) and np.all(r.mode[s, leave:] == GONE)
         assert np.all(r.mode[s, enter:leave] == CONTACT)
         np.testing.assert_allclose(r.x[s], v0 * r.t + 0.5 * acc * r.t**2 - offsets[s], rtol=0, atol=1e-12)
         assert r.x[s, enter] == pytest.approx(0.0, abs=1e-9) and r.x[s, on[-1]] == pytest.approx(40.0, abs=1e-9)
@@ -285,13 +285,13 @@ def test_free_vibration_after_exit_conserves_energy_with_newmark():
     r = solve(sc)
     assert r.t[-1] == pytest.approx(r.crossing_time + 0.5, rel=1e-9)
     after = r.t > r.crossing_time
-    assert np.all(r.mode[0, after] == 4) and np.ptp(r.w[0, after]) > 0
+    assert np.all(r.mode[0, after] == GONE) and np.ptp(r.w[0, after]) > 0
     # D factors count only the crossing
     assert r.Dd == pytest.approx(solve(sc.with_(free_time=0.0)).Dd, rel=1e-12)
     # the free phase's step: modal energy constant
     rng = np.random.default_rng(0)
     state = replace(system.initial_state(), q=rng.normal(size=8) * 1e-3, qd=rng.normal(size=8) * 1e-2,
-                    mode=np.array([4]))
+                    mode=np.array([GONE]))
     state = system.instant(state)
     modes = system.bridge.modes
     energy = lambda st: 0.5 * np.sum(modes.mass * st.qd**2 + modes.stiffness * st.q**2)  # noqa: E731
