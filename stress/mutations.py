@@ -277,7 +277,7 @@ MUTATIONS = (
              "v = alpha * fundamental_frequency(beam) * max(beam.spans) / math.pi",
              "v = alpha * fundamental_frequency(beam) * beam.spans[0] / math.pi",
              "index", "alpha's reference length the first span, not the longest (multi-span speeds)",
-             (SWEEP, SCENARIO_FILE)),
+             (f"{SWEEP}::test_alpha_in_a_file_and_in_a_sweep_is_the_same_speed_on_three_spans", SCENARIO_FILE)),
     Mutation("results-crossing-window-all", "master/results.py",
              "crossing = t <= crossing_time * (1 + 1e-12)",
              "crossing = t <= t[-1]",
