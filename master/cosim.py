@@ -14,6 +14,7 @@ equations: the two agree to the coupling tolerance.
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import math
 import shutil
@@ -28,12 +29,14 @@ from vbi_bridge.errors import ParameterError
 from .coupled import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
 from .coupling import make_accelerator
 
-__all__ = ["CosimSystem", "CosimState", "CouplingError", "CouplingStats", "SCHEMES", "BUILD_DIR", "solve_cosim",
-           "ensure_fmus", "bridge_parameters", "vehicle_parameters", "check_cosim_scenario"]
+__all__ = ["CosimSystem", "CosimState", "CouplingError", "CouplingStats", "SCHEMES", "BUILD_DIR", "MODAL_SLOTS",
+           "modal_slots", "solve_cosim", "ensure_fmus", "bridge_parameters", "vehicle_parameters",
+           "check_cosim_scenario"]
 
 SCHEMES = ("implicit", "gauss-seidel", "jacobi")
 EPS_STEP = 1e-9          # an instant is a macro step of this fraction: its O(EPS_STEP) difference
                          # from the monolithic solver's limit of a vanishing step stays below 1e-10
+MODAL_SLOTS = 50         # modal output slots of a bridge FMU built for co-simulation, at least
 BLOW_UP = 1e3            # contact forces beyond this many axle loads: the coupling diverged
 FMU_MODE = {AHEAD: 1, CONTACT: 1, GONE: 1, TYRE: 1, FLIGHT: 2, IMPACT: 3}
 #: The checkout's build folder: the FMUs (build/fmus/axlesN-modalM) and the lock workers take
@@ -201,7 +204,13 @@ class CouplingStats:
                     macro_steps=len(self.iterations))
 
 
-def ensure_fmus(axles: int, out=None, modal: int = 50) -> dict:
+def modal_slots(n_modes: int) -> int:
+    """Modal output slots of the bridge FMU a co-simulation with ``n_modes`` modes uses: one
+    build serves every mode count up to MODAL_SLOTS (sweeps reuse it)."""
+    return max(MODAL_SLOTS, n_modes)
+
+
+def ensure_fmus(axles: int, out=None, modal: int = MODAL_SLOTS) -> dict:
     """Paths of the bridge (``axles`` axles, ``modal`` modal output slots) and vehicle FMUs,
     built if needed."""
     import importlib.util
@@ -214,7 +223,26 @@ def ensure_fmus(axles: int, out=None, modal: int = 50) -> dict:
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     out = Path(out) if out is not None else BUILD_DIR / "fmus" / f"axles{axles}-modal{modal}"
-    return module.build(out, axles=axles, modal=modal)
+    with _build_lock():
+        return module.build(out, axles=axles, modal=modal)
+
+
+@contextlib.contextmanager
+def _build_lock():
+    """An exclusive file lock while FMUs are built: processes on one machine (a sweep's
+    workers, a run beside them) would otherwise build the same FMU into one folder at once."""
+    try:
+        import fcntl
+    except ImportError:        # not POSIX: no lock
+        yield
+        return
+    BUILD_DIR.mkdir(parents=True, exist_ok=True)
+    with open(BUILD_DIR / ".fmu-build.lock", "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def bridge_parameters(scenario) -> dict:
@@ -224,7 +252,7 @@ def bridge_parameters(scenario) -> dict:
     p = dict(spans=join(beam.spans), EI=join(beam.EI), rhoA=join(beam.rhoA), left_end=beam.left,
              right_end=beam.right, n_modes=scenario.n_modes, damping=float(scenario.damping),
              integrator=scenario.integrator, theta=float(scenario.theta), substeps=1)
-    mids = 0.5 * (np.asarray(beam.nodes[:-1]) + np.asarray(beam.nodes[1:]))
+    mids = beam.midspans                    # the bridge FMU's own first monitors
     extra = [m for m in scenario.monitors if not np.any(np.isclose(m, mids, rtol=0, atol=1e-12))]
     if extra:
         p["monitor_positions"] = join(extra)
@@ -290,7 +318,7 @@ class CosimSystem:
         self.h_macro = scenario.crossing_time / scenario.steps
         self.stats = CouplingStats(scheme if scheme != "implicit" else f"implicit/{self.acceleration.name}")
         N = self.fleet.n
-        self.n_modal = max(50, scenario.n_modes)
+        self.n_modal = modal_slots(scenario.n_modes)
         paths = ensure_fmus(N, fmu_dir, self.n_modal)
         self._dirs = [extract(str(paths["VbiBridge"])), extract(str(paths["VbiVehicle"]))]
         self._fmus = []
@@ -454,6 +482,10 @@ class CosimSystem:
         mode[leaving], F[leaving] = GONE, 0.0
         return self.instant(replace(state, mode=mode, F=F))
 
+    def _is_step(self, h):
+        """A macro step proper, not an instant (nor an event located at the bracket's start)."""
+        return h > 1.5 * EPS_STEP * self.h_macro
+
     def instant(self, state):
         """An instant: a macro step of EPS_STEP of the macro step (FMUs take no zero steps)."""
         return self.advance(state, 0.0)
@@ -469,7 +501,7 @@ class CosimSystem:
         unknown = np.flatnonzero((mode == CONTACT) | (mode == TYRE))
         F = np.where(mode == AHEAD, self.weight, 0.0)   # on the approach: its load on the road
         F[unknown] = state.F[unknown]
-        if state.F_rate is not None and h > EPS_STEP * self.h_macro * 1.5:
+        if state.F_rate is not None and self._is_step(h):
             F[unknown] += state.F_rate[unknown] * h      # linear extrapolation as the first guess
         for s in np.flatnonzero(mode == IMPACT):
             F[s] = state.pulses[s](t1)
@@ -549,7 +581,7 @@ class CosimSystem:
             F = F.copy()
             F[unknown] = pc[unknown]
         check(pc)
-        if h > EPS_STEP * self.h_macro * 1.5:
+        if self._is_step(h):
             self.stats.iterations.append(iterations)
             self.stats.residuals.append(residual)
         return self._read(state, t1, F, deck, mode, stepped)
@@ -571,7 +603,7 @@ class CosimSystem:
         u, ud, udd = (np.where(on, row, 0.0) for row in deck)
         F_out = np.where(on, F, 0.0)
         h = t1 - state.t
-        rate = (F_out - state.F) / h if h > EPS_STEP * self.h_macro * 1.5 else state.F_rate
+        rate = (F_out - state.F) / h if self._is_step(h) else state.F_rate
         return replace(state, t=t1, F_rate=rate, clocks=tuple(clocks), udd=udd, y1=vals[0], y1d=vals[1], y1dd=vals[2], y2=vals[3], y2d=vals[4],
                        y2dd=vals[5], u=u, ud=ud, F=F_out, snapshots=snaps, w=mon[:n_mon], M=mon[n_mon:2 * n_mon],
                        q=q, qd=qd)

@@ -146,8 +146,7 @@ class Scenario:
         if hasattr(self.roughness, "check_covers"):   # a measured profile must span the bridge
             self.roughness.check_covers(self.beam.length)
         if self.monitors is None:
-            nodes = self.beam.nodes
-            object.__setattr__(self, "monitors", tuple(0.5 * (nodes[:-1] + nodes[1:])))
+            object.__setattr__(self, "monitors", tuple(self.beam.midspans))
         # the group must get across: raises if it stops on the bridge
         for v in vehicles:
             self.speed.time_at(self.beam.length, v.offset)

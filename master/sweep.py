@@ -249,39 +249,14 @@ def _close_all():
             pass
 
 
-def _build_lock():
-    """An exclusive file lock while a worker builds/extracts the FMUs (workers on one machine
-    would otherwise build the same FMU into the same folder at once)."""
-    import contextlib
-
-    try:
-        import fcntl
-        from .cosim import BUILD_DIR
-        lock_path = BUILD_DIR / ".fmu-build.lock"
-        lock_path.parent.mkdir(parents=True, exist_ok=True)
-        fh = open(lock_path, "a")
-    except (ImportError, OSError):
-        return contextlib.nullcontext()
-
-    @contextlib.contextmanager
-    def locked():
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX)
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-            fh.close()
-    return locked()
-
-
 def _system_for(scenario, options):
     """This thread's CosimSystem for the scenario's vehicle count, moved to ``scenario``."""
-    from .cosim import CosimSystem
+    from .cosim import CosimSystem, modal_slots
 
     systems = getattr(_local, "systems", None)
     if systems is None:
         systems = _local.systems = {}
-    key = (len(scenario.vehicles), max(50, scenario.n_modes), tuple(sorted(options.items())))
+    key = (len(scenario.vehicles), modal_slots(scenario.n_modes), tuple(sorted(options.items())))
     system = systems.get(key)
     if system is not None:
         try:
@@ -291,8 +266,7 @@ def _system_for(scenario, options):
             raise
         COUNTERS["reconfigures"] += 1
         return system, key
-    with _build_lock():
-        system = CosimSystem(scenario, **options)
+    system = CosimSystem(scenario, **options)    # ensure_fmus locks the build folder
     COUNTERS["systems"] += 1
     COUNTERS["fmu_instances"] += 1 + len(scenario.vehicles)
     with _registry_lock:

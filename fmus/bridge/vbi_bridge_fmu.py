@@ -196,9 +196,8 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
             rough = self._roughness()
             if hasattr(rough, "check_covers"):
                 rough.check_covers(beam.length)
-            nodes = beam.nodes
             extra = parse_floats("monitor_positions", self.monitor_positions) if str(self.monitor_positions).strip() else ()
-            monitors = tuple(0.5 * (nodes[:-1] + nodes[1:])) + extra
+            monitors = tuple(beam.midspans) + extra
             bridge = ModalBridge(modal_basis(beam, int(self.n_modes)), stepper, rough, self.damping, monitors)
         except ParameterError as exc:
             name = _FIELD_TO_PARAMETER.get(exc.field, exc.field)

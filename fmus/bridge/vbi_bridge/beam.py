@@ -174,6 +174,12 @@ class Beam:
         """Support/joint abscissae (m) from the left end, shape (n_s + 1,)."""
         return np.concatenate([[0.0], np.cumsum(self.spans)])
 
+    @property
+    def midspans(self) -> np.ndarray:
+        """Mid-span abscissae (m), shape (n_s,): the default monitor points."""
+        nodes = self.nodes
+        return 0.5 * (nodes[:-1] + nodes[1:])
+
     def locate(self, x):
         """Span and local coordinate of global abscissae.
 
