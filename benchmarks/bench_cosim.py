@@ -14,8 +14,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_monolithic import large_case  # noqa: E402
 
-from master.cosim import ensure_fmus, solve_cosim  # noqa: E402
-from master.monolithic import solve  # noqa: E402
+from master.fmu_system import solve_cosim  # noqa: E402
+from fmus.build import ensure_fmus  # noqa: E402
+from master.solver import solve  # noqa: E402
 from master.scenario import paper_scenario  # noqa: E402
 
 

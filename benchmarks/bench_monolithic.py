@@ -5,11 +5,11 @@
 """
 import time
 
-from master.monolithic import solve
+from master.solver import solve
 from master.scenario import Scenario, paper_scenario
-from vbi_bridge.beam import Beam
-from vbi_vehicle.kinematics import SpeedLaw
-from vbi_vehicle.vehicle import Vehicle
+from vbi_kernels.bridge.beam import Beam
+from vbi_kernels.vehicle.kinematics import SpeedLaw
+from vbi_kernels.vehicle.model import Vehicle
 
 
 def large_case(steps=20000):

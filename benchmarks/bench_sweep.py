@@ -1,5 +1,5 @@
-"""Wall time of the default reproduction's sweeps (master.reproduce.SWEEPS) through
-``master.sweep`` with the co-simulation solver (not a test).
+"""Wall time of the default reproduction's sweeps (vbi_cosim.reproduce.SWEEPS) through
+``vbi_cosim.sweep`` with the co-simulation solver (not a test).
 
     python benchmarks/bench_sweep.py [--workers 2] [--solver cosim|monolithic] [--fresh] [--only NAME]
 
@@ -17,13 +17,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from master.reproduce import SWEEPS
-from master.sweep import build_spec, run_sweep
+from vbi_cosim.reproduce import SWEEPS
+from vbi_cosim.sweep import build_spec, run_sweep
 
 
 def fresh_job(job):
     """One run with new FMU instances (for --fresh): what a sweep without reuse does."""
-    from master.cosim import solve_cosim
+    from master.fmu_system import solve_cosim
 
     start = time.perf_counter()
     r = solve_cosim(job["scenario"])

@@ -117,8 +117,8 @@ def soak(n: int = 1000, *, steps: int = 40, warmup: int = 20, cycle=CYCLE, leak_
          progress: bool = False) -> SoakReport:
     """``n`` runs on one CosimSystem moved between scenarios by reconfigure; returns the
     measurements (figures() computes the derived numbers, check() compares with BOUNDS)."""
-    from master.cosim import CosimSystem
-    from master.monolithic import solve
+    from master.fmu_system import CosimSystem
+    from master.solver import solve
 
     if not 1 <= warmup < n:
         raise ValueError(f"warmup = {warmup}: must be in [1, n)")

@@ -109,5 +109,5 @@ def make_accelerator(name: str):
         return IQNILS()
     if name == "aitken":
         return Aitken()
-    from vbi_bridge.errors import ParameterError
+    from vbi_kernels.common.errors import ParameterError
     raise ParameterError("acceleration", name, "must be 'iqn-ils' or 'aitken'")

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from vbi_bridge.errors import ParameterError, check_positive
+from vbi_kernels.common.errors import ParameterError, check_positive
 
 __all__ = ["Pulse", "ImpactSettings", "ImpactOutcome", "ImpactSolution", "compatibility", "match_impact"]
 

@@ -1,206 +1,242 @@
-"""The monolithic reference solver: the coupled step solved directly, with events.
+"""The discrete coupled equations that both solvers satisfy.
 
-The loop's named steps are the ones the co-simulation master takes too: step, detect an
-event, locate it inside the step (``events.locate``), switch the vehicle's mode, and on
-re-contact treat the impact (``impact.match_impact`` or the plastic closed form).
+One step couples the modal bridge (``vbi_kernels.bridge.modal``) and the vehicles
+(``vbi_kernels.vehicle.model``), each advanced by the same Stepper, through the wheel forces F_s:
+
+* the bridge sees F_s varying linearly over the step (so at Wilson's collocation time
+  F_tau = F_0 + theta (F_1 - F_0));
+* a wheel in contact rides the surface, u_tau = u_0 + theta (u_1 - u_0) likewise, and
+  returns p_c = (M1+M2) g + M1 u'' + M2 y2'' at the end of the step (eq. 1);
+* the step is consistent when F_1 = p_c for every wheel in contact.
+
+Each step is affine in F_1, so the monolithic solver evaluates it once with batch columns
+(F_1 = 0 and one column per wheel) and solves the interface exactly; the co-simulation
+master solves the same equations by iteration through the FMUs.  Wheels in flight carry no
+force; a wheel in the impact phase carries the prescribed pulse.
 """
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 
 import numpy as np
 
-from .coupled import CONTACT, FLIGHT, IMPACT, CoupledSystem, State
-from .events import locate
-from .impact import ImpactOutcome, match_impact, recontact_criteria
-from .results import Recorder, Result
+from vbi_kernels.bridge.modal import ModalBridge
+from vbi_kernels.vehicle.model import contact_force, step_contact, step_free
 
-__all__ = ["solve", "SolverError"]
+from .state import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
 
-MAX_EVENTS_PER_STEP = 200
-VELOCITY_POINTS = 201
-_FINITE = ("q", "qd", "qdd", "y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "u", "ud", "F")
+__all__ = ["CoupledSystem"]
 
 
-class SolverError(RuntimeError):
-    """The solver could not go on; ``partial`` holds the Result up to ``t``."""
-
-    def __init__(self, message, t, partial=None):
-        super().__init__(message if message.startswith("at t =") else f"at t = {t:.9g} s: {message}")
-        self.t, self.partial = t, partial
+MAX_NEWTON, NEWTON_TOL = 50, 1e-12
 
 
-def solve(scenario, *, progress=None, system=None) -> Result:
-    """Simulate ``scenario`` (a Scenario) and return its Result.
+class CoupledSystem:
+    """Bridge, fleet and speed law with the step of the coupled equations."""
 
-    ``system`` defaults to the scenario's CoupledSystem (the monolithic solver); the
-    co-simulation passes its CosimSystem, which steps the FMUs instead."""
-    start = time.perf_counter()
-    system = scenario.system() if system is None else system
-    runner = _Runner(system, scenario)
-    try:
-        runner.run(progress)
-    except (FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:  # CouplingError too
-        partial = (runner.recorder.result(scenario, runner.n_steps, time.perf_counter() - start)
-                   if runner.recorder.rows else None)
-        raise SolverError(str(exc), runner.state.t, partial) from exc
-    return runner.recorder.result(scenario, runner.n_steps, time.perf_counter() - start)
+    def __init__(self, bridge: ModalBridge, fleet, speed, g: float, tyre=None):
+        """``tyre``: a vbi_kernels.vehicle.tyre.Tyre for compliant contact, None for rigid contact."""
+        self.bridge, self.fleet, self.speed, self.g, self.tyre = bridge, fleet, speed, g, tyre
+        self.stepper = bridge.stepper
+        self.weight = fleet.weight(g)
+        length = bridge.modes.beam.length
+        self.t_enter = np.array([speed.time_at(0.0, o) for o in fleet.offset])
+        self.t_leave = np.array([speed.time_at(length, o) for o in fleet.offset])
 
+    # -- what the solver loop and the recorder read (the co-simulation system has the same) --
+    @property
+    def beam(self):
+        return self.bridge.modes.beam
 
-class _Runner:
-    def __init__(self, system: CoupledSystem, scenario):
-        self.system, self.scenario = system, scenario
-        self.t0 = float(system.t_enter.min())
-        self.h = scenario.crossing_time / scenario.steps
-        self.n_total = scenario.steps + int(np.ceil(scenario.free_time / self.h - 1e-9))
-        self.tol = 1e-9 * self.h
-        self.state = replace(system.initial_state(), t=self.t0)
-        self.recorder = Recorder(system)
-        self.n_steps = 0
-        length = system.beam.length
-        self.x_grid = np.linspace(0.0, length, VELOCITY_POINTS)
+    @property
+    def monitors(self):
+        return self.bridge.monitors
 
-    def run(self, progress):
-        sysm = self.system
-        self.state = sysm.enter_and_leave(self.state, self.tol)
-        self.recorder.add(self.state)
-        kinematic = sysm.kinematic_times()
-        t_end = self.t0 + self.scenario.crossing_time + self.scenario.free_time
-        for k in range(1, self.n_total + 1):
-            t_target = min(self.t0 + k * self.h, t_end)
-            for _ in range(MAX_EVENTS_PER_STEP):
-                if self.state.t >= t_target - self.tol:
-                    break
-                later = kinematic[kinematic > self.state.t + self.tol]
-                t_next = min(t_target, later[0]) if len(later) else t_target
-                self.step_to(t_next)
-                self.switch_kinematic()
-            else:
-                raise RuntimeError(f"more than {MAX_EVENTS_PER_STEP} events in one time step")
-            if progress is not None:
-                progress(k, self.n_total)
+    def monitor(self, state: State):
+        """Deflection (m) and sagging moment (N m) at the monitor points."""
+        return self.bridge.monitor(state.q)
 
-    # -- named steps ------------------------------------------------------------------
-    def switch_kinematic(self):
-        """Vehicles entering or leaving at this instant; the switched state is recorded too,
-        so a history holds both sides of every switch at the same time."""
-        switched = self.system.enter_and_leave(self.state, self.tol)
-        if switched is not self.state:
-            self.accept(switched)
+    def velocity_field(self, state: State, x) -> np.ndarray:
+        """Deck velocity dw/dt (m/s) at positions x (m)."""
+        return self.bridge.velocity_field(state.qd, x)
 
-    def step_to(self, t_next):
-        """Step to t_next, or to the first event before it, and handle that event."""
-        # a wheel put on the deck in tension (entering, or re-attached, where the deck
-        # curves away faster than gravity allows) leaves it at once
-        for s in np.flatnonzero((self.state.mode == CONTACT) & (self.state.F < 0.0)):
-            if self.scenario.treatment(s) != "ignore":
-                self.separate(s)
-        sysm, state = self.system, self.state
-        h = t_next - state.t
-        trial = sysm.advance(state, h)
-        self.n_steps += 1
-        events = self.detect(state, trial)
-        if not events:
-            self.accept(trial)
-            return
-        found = []
-        for s, kind in events:
-            value = (lambda hh, s=s: sysm.advance(state, hh).F[s]) if kind == "separation" else \
-                    (lambda hh, s=s: sysm.advance(state, hh).gap[s])
-            found.append((locate(value, h, xtol=self.tol), s, kind))
-        h_event, s, kind = min(found)
-        at_event = sysm.advance(state, h_event)
-        self.accept(at_event)
-        if kind == "separation":
-            self.separate(s)
+    def kinetic_energy(self, state: State) -> float:
+        """Bridge plus the wheels on or over it (J); the bodies' velocities never jump."""
+        on = (state.mode != AHEAD) & (state.mode != GONE)
+        return 0.5 * np.sum(self.bridge.modes.mass * state.qd**2) + 0.5 * np.sum(self.fleet.M1[on] * state.y1d[on]**2)
+
+    def plastic(self, state: State, s: int):
+        """The state just after a perfectly plastic impact of wheel s, and its impulse (N s)."""
+        J, wheels, dqd = self.plastic_impulses(state, s)
+        y1d = state.y1d.copy()
+        y1d[wheels] += J / self.fleet.M1[wheels]
+        return replace(state, qd=state.qd + dqd, y1d=y1d), float(J[0])
+
+    # -- kinematics -------------------------------------------------------------------
+    def positions(self, t) -> np.ndarray:
+        return self.speed.position(t, self.fleet.offset)
+
+    def initial_state(self) -> State:
+        n, N = self.bridge.n, self.fleet.n
+        zn, zN = np.zeros(n), np.zeros(N)
+        return State(0.0, zn, zn, zn, *(zN,) * 9, np.full(N, AHEAD), (None,) * N)
+
+    def kinematic_times(self) -> np.ndarray:
+        """Sorted entry and exit times of all vehicles (s)."""
+        return np.unique(np.concatenate([self.t_enter, self.t_leave]))
+
+    def arrivals(self, state: State, tol: float):
+        """Indices of the vehicles reaching the bridge, and of those reaching its far end, at
+        ``state.t`` (within ``tol`` s)."""
+        t = state.t
+        entering = np.flatnonzero((state.mode == AHEAD) & (self.t_enter <= t + tol))
+        leaving = np.flatnonzero((state.mode != GONE) & (state.mode != AHEAD) & (self.t_leave <= t + tol))
+        return entering, leaving
+
+    def enter_and_leave(self, state: State, tol: float) -> State:
+        """Vehicles reaching the bridge at ``state.t`` come on in static equilibrium, wheel on
+        the deck; those reaching its far end leave it.  An instant (see ``instant``) if anything changed."""
+        t = state.t
+        entering, leaving = self.arrivals(state, tol)
+        if not (len(entering) or len(leaving)):
+            return state
+        mode, F = state.mode.copy(), state.F.copy()
+        y1, y2, y2d = state.y1.copy(), state.y2.copy(), state.y2d.copy()
+        if len(entering):
+            u = self.bridge.surface(state.q, state.qd, state.qdd, self.positions(t)[entering],
+                                    self.speed.speed(t), self.speed.acceleration(t))[0]
+            # the wheel force starts from the axle load it carried on the approach (an FMU
+            # master passes it on to the bridge, which ignores forces off the deck)
+            mode[entering], F[entering] = (CONTACT if self.tyre is None else TYRE), self.weight[entering]
+            y1[entering], y2[entering], y2d[entering] = u, u, 0.0
+        mode[leaving], F[leaving] = GONE, 0.0
+        return self.instant(replace(state, mode=mode, F=F, y1=y1, y2=y2, y2d=y2d))
+
+    def instant(self, state: State) -> State:
+        """The state at the instant ``state.t`` after a switch: the limit of a vanishing step
+        (``Stepper.step`` with h = 0), which is what the FMUs take as a very short step."""
+        return self.advance(state, 0.0)
+
+    # -- the step ------------------------------------------------------------------------
+    def advance(self, state: State, h: float) -> State:
+        """Advance by ``h`` (s) with the vehicles' modes fixed; ``h = 0`` is an instant."""
+        st, theta = self.stepper, self.stepper.theta
+        t0, t1 = state.t, state.t + h
+        mode = state.mode
+        C = np.flatnonzero(mode == CONTACT)          # rigid contact: y1 = u
+        T = np.flatnonzero(mode == TYRE)             # compliant contact: wheel on its tyre
+        A = np.flatnonzero((mode == FLIGHT) | (mode == IMPACT))   # off the deck: P = 0 or the pulse
+        X = np.concatenate([C, T])                   # wheels whose force is an unknown
+        # a wheel's force goes linearly from its value at the start to the end's, also a
+        # wheel leaving the deck (from the p_c it had there to 0, as the FMUs see it)
+        loaded = np.concatenate([X, A])
+        nC, nX = len(C), len(X)
+
+        # Batch columns: F_1 = 0, then each unknown wheel force in turn set to its axle load;
+        # the step is affine in F_1, so the columns give it exactly.
+        scale = self.weight[X]
+        F1 = np.zeros((len(loaded), 1 + nX))
+        F1[:nX, 1:] = np.diag(scale)
+        P1 = np.array([state.pulses[s](t1) if mode[s] == IMPACT else 0.0 for s in A])
+        F1[nX:, :] = P1[:, None]
+        x_tau = self.positions(t0 + theta * h)[loaded]
+        F_tau = st.at_collocation(state.F[loaded][:, None], F1)
+        q, qd, qdd = self.bridge.step(h, state.q[:, None], state.qd[:, None], state.qdd[:, None], x_tau, F_tau)
+
+        x1, v1, a1 = self.positions(t1), self.speed.speed(t1), self.speed.acceleration(t1)
+        u, ud, udd = self.bridge.surface(q, qd, qdd, x1[X], v1, a1)
+        fleet_c = self.fleet.take(C)
+        y2, y2d, y2dd = step_contact(st, h, fleet_c, state.y2[C][:, None], state.y2d[C][:, None],
+                                     state.y2dd[C][:, None], st.at_collocation(state.y1[C][:, None], u[:nC]),
+                                     st.at_collocation(state.y1d[C][:, None], ud[:nC]))
+        cols = dict(q=q, qd=qd, qdd=qdd, u=u, ud=ud, udd=udd, y2=y2, y2d=y2d, y2dd=y2dd)
+        if len(T):
+            Y, Yd, Ydd = (np.stack([getattr(state, a)[T], getattr(state, b)[T]], -1)[:, None, :]
+                          for a, b in (("y1", "y2"), ("y1d", "y2d"), ("y1dd", "y2dd")))
+            Y, Yd, Ydd = step_free(st, h, self.fleet.take(T), Y, Yd, Ydd,
+                                   st.at_collocation(state.F[T][:, None], F1[nC:nX]), self.g)
+            cols.update(TY=Y, TYd=Yd, TYdd=Ydd)
+        F_x = self._interface(cols, C, T, scale)
+        if nX:
+            weights = F_x / scale
+
+            def combine(arr):  # a zero step returns the unchanged state as one column
+                if arr.shape[-1] == 1:
+                    return arr[..., 0]
+                return arr[..., 0] + (arr[..., 1:] - arr[..., :1]) @ weights
         else:
-            self.recontact_vehicle(s)
+            def combine(arr):
+                return arr[..., 0]
 
-    def detect(self, state: State, trial: State):
-        """Vehicles whose contact force turns tensile or whose gap closes within the step."""
-        events = []
-        for s in np.flatnonzero(state.mode == CONTACT):
-            if trial.F[s] < 0.0 <= state.F[s] and self.scenario.treatment(s) != "ignore":
-                events.append((s, "separation"))
-        for s in np.flatnonzero(state.mode == FLIGHT):
-            if trial.gap[s] < 0.0:
-                events.append((s, "recontact"))
-        return events
+        out = {k: (combine(np.moveaxis(v, -1, -2)) if k.startswith("T") else combine(v)) for k, v in cols.items()}
+        new = {name: getattr(state, name).copy() for name in
+               ("y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "u", "ud", "F")}
+        new["u"][X], new["ud"][X] = out["u"], out["ud"]
+        new["y1"][C], new["y1d"][C], new["y1dd"][C] = out["u"][:nC], out["ud"][:nC], out["udd"][:nC]
+        new["y2"][C], new["y2d"][C], new["y2dd"][C] = out["y2"], out["y2d"], out["y2dd"]
+        if len(T):
+            for key, (a, b) in (("TY", ("y1", "y2")), ("TYd", ("y1d", "y2d")), ("TYdd", ("y1dd", "y2dd"))):
+                new[a][T], new[b][T] = out[key][:, 0], out[key][:, 1]
+        new["F"][X] = F_x
 
-    def accept(self, state):
-        bad = [name for name in _FINITE if not np.isfinite(getattr(state, name)).all()]
-        if bad or not np.isfinite(state.t):
-            raise FloatingPointError(f"the state is no longer finite ({', '.join(bad) or 't'}): inputs too "
-                                     "large or too small for floating point?")
-        self.state = state
-        self.recorder.add(state)
+        if len(A):  # wheels off the deck: flight (P = 0) or the impact pulse
+            P0 = state.F[A]
+            Y = np.stack([state.y1[A], state.y2[A]], -1)
+            Yd = np.stack([state.y1d[A], state.y2d[A]], -1)
+            Ydd = np.stack([state.y1dd[A], state.y2dd[A]], -1)
+            Y, Yd, Ydd = step_free(st, h, self.fleet.take(A), Y, Yd, Ydd, st.at_collocation(P0, P1), self.g)
+            new["y1"][A], new["y2"][A] = Y[:, 0], Y[:, 1]
+            new["y1d"][A], new["y2d"][A] = Yd[:, 0], Yd[:, 1]
+            new["y1dd"][A], new["y2dd"][A] = Ydd[:, 0], Ydd[:, 1]
+            new["u"][A], new["ud"][A], _ = self.bridge.surface(out["q"], out["qd"], out["qdd"], x1[A], v1, a1)
+            new["F"][A] = P1
+        return replace(state, t=t1, q=out["q"], qd=out["qd"], qdd=out["qdd"], **new)
 
-    def separate(self, s):
-        """Switch vehicle s to free flight at p_c = 0 (eqs. 51-53)."""
-        sysm, before = self.system, self.state
-        if before.F[s] < 0.0:   # put on in tension, or tensile just after the step began:
-            self.recorder.drop_last(before.t)   # that instant's tension never acts
-        after = sysm.instant(before.with_vehicle(s, mode=FLIGHT))
-        x = float(sysm.positions(before.t)[s])
-        self.recorder.separation_started(
-            s, before.t, x, pc_at_start=float(before.F[s]),
-            accel_jump_y1=float(after.y1dd[s] - before.y1dd[s]),
-            accel_jump_y2=float(after.y2dd[s] - before.y2dd[s]))
-        self.accept(after)
+    def _interface(self, cols, C, T, scale):
+        """Solve F_1 = p_c(F_1) (rigid, eq. 1) and F_1 = tyre force (compliant) from the
+        batch columns: directly when all wheels are rigid, else by Newton's method."""
+        nC, nX = len(C), len(C) + len(T)
+        if nX == 0:
+            return np.zeros(0)
+        fleet_c = self.fleet.take(C)
+        pc = contact_force(fleet_c.M1[:, None], fleet_c.M2[:, None], cols["udd"][:nC], cols["y2dd"], self.g)
 
-    def recontact_vehicle(self, s):
-        """The gap closed at t2: re-attach as the treatment says."""
-        sysm, before = self.system, self.state
-        t2, x2 = before.t, float(sysm.positions(before.t)[s])
-        self.recorder.separation_ended(s, t2, x2)
-        approach = float(before.ud[s] - before.y1d[s])
-        record = dict(vehicle=int(s), t=t2, x=x2, xi=x2 / sysm.beam.length,
-                      approach_velocity=approach, kind=self.scenario.treatment(s),
-                      criteria_met=bool(recontact_criteria(before.y1[s], before.u[s], self.scenario.impact)))
-        if self.scenario.treatment(s) == "no-impact":
-            self.accept(self.attach(before, s))
-            return
-        kicked, J = sysm.plastic(before, s)
-        if self.scenario.treatment(s) == "plastic":
-            after = self.attach(kicked, s)
-            record.update(impulse=J, dt=0.0, p_im=None, p_c_after=float(after.F[s]),
-                          energy_loss=sysm.kinetic_energy(before) - sysm.kinetic_energy(kicked))
-        else:
-            solution, states = self.match(before, s, J, approach)
-            for st in states:
-                self.accept(st)
-            after = self.attach(self.state, s)
-            p = solution.pulse
-            record.update(impulse=p.impulse, dt=p.dt, p_im=p.p_im, p_c0=p.p_c0, p_c_after=float(after.F[s]),
-                          plastic_impulse=J, success=solution.success,
-                          message=solution.message, violation=solution.violation,
-                          constraints=solution.constraints, evaluations=solution.nfev)
-        record["velocity"] = dict(x=self.x_grid, before=sysm.velocity_field(before, self.x_grid),
-                                  after=sysm.velocity_field(after, self.x_grid))
-        self.recorder.impacts.append(record)
-        self.accept(after)
+        def affine(arr):                      # value at F = 0 and d(value)/dF
+            arr = np.broadcast_to(arr, arr.shape[:-1] + (1 + nX,))
+            return arr[..., 0], (arr[..., 1:] - arr[..., :1]) / scale
 
-    def attach(self, state, s):
-        return self.system.instant(state.with_vehicle(s, mode=CONTACT, pulse=None))
+        pc0, dpc = affine(pc)
+        if not len(T):
+            return np.linalg.solve(np.eye(nC) - dpc, pc0)
+        from vbi_kernels.vehicle.tyre import tyre_force
 
-    def match(self, at_t2, s, plastic_impulse, approach):
-        """Impact matching at t2 by SLSQP, each trial an impact phase from the checkpoint."""
-        sysm, settings = self.system, self.scenario.impact
-        trials = {}
+        e0, de = affine(cols["u"][nC:] - cols["TY"][..., 0])
+        ed0, ded = affine(cols["ud"][nC:] - cols["TYd"][..., 0])
+        weight_t = self.weight[T]
+        F = np.concatenate([pc0, weight_t])
+        for _ in range(MAX_NEWTON):
+            e, ed = e0 + de @ F, ed0 + ded @ F
+            Ft, dFe, dFed = tyre_force(self.tyre, weight_t, e, ed)
+            residual = np.concatenate([pc0 + dpc @ F - F[:nC], Ft - F[nC:]])
+            if np.max(np.abs(residual)) <= NEWTON_TOL * self.weight.max():
+                return F
+            jac = np.vstack([dpc, dFe[:, None] * de + dFed[:, None] * ded]) - np.eye(nX)
+            F = F - np.linalg.solve(jac, residual)
+        raise RuntimeError(f"tyre contact forces did not converge in {MAX_NEWTON} Newton iterations "
+                           f"(residual {np.max(np.abs(residual)):.3g} N)")
 
-        def run(pulse):
-            states = [at_t2.with_vehicle(s, mode=IMPACT, pulse=pulse, F=pulse(pulse.t2))]
-            for t in pulse.substep_times(settings.substeps)[1:]:
-                states.append(sysm.advance(states[-1], t - states[-1].t))
-            end = states[-1]
-            attached = self.attach(end, s)
-            trials[pulse] = states[1:]
-            return ImpactOutcome(end.y1[s], end.y1d[s], end.u[s], end.ud[s], attached.F[s])
+    # -- impacts -----------------------------------------------------------------------
+    def plastic_impulses(self, state: State, s: int):
+        """Perfectly plastic impact of wheel ``s`` on the deck (docs/readings.md, Impact).
 
-        solution = match_impact(run, t2=at_t2.t, h=self.h, weight=float(sysm.weight[s]),
-                                impulse_guess=plastic_impulse, approach_velocity=approach,
-                                settings=settings)
-        if solution.pulse not in trials:
-            run(solution.pulse)
-        return solution, trials[solution.pulse]
+        Impulse J_s (up on the wheel, down on the deck) closes the approach velocity; wheels
+        already in contact take reaction impulses that keep them on the deck.  Returns
+        (impulses (1 + nC,), wheel indices, modal velocity change (n,)).
+        """
+        wheels = np.concatenate([[s], np.flatnonzero(state.mode == CONTACT)])
+        phi = self.bridge.modes.shapes(self.positions(state.t)[wheels], (0,))[0]
+        mobility = np.diag(1.0 / self.fleet.M1[wheels]) + phi.T @ (phi / self.bridge.modes.mass[:, None])
+        target = np.zeros(len(wheels))
+        target[0] = state.ud[s] - state.y1d[s]
+        J = np.linalg.solve(mobility, target)
+        return J, wheels, -(phi @ J) / self.bridge.modes.mass

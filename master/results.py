@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vbi_bridge.static import influence_lines
+from vbi_kernels.bridge.static import influence_lines
 
-from .coupled import AHEAD, GONE, TYRE
+from .state import AHEAD, GONE, TYRE
 
 __all__ = ["Result", "Recorder", "magnification", "describe", "jsonable", "atomic_write"]
 
@@ -23,7 +23,7 @@ class Result:
     ``monitors`` (m).  pc, y1, y2, x : (N, K) contact force (N), wheel and body motion (m),
     position (m) per vehicle; mode : (N, K) int (see coupled.Mode).
     q, qd : (n, K) modal co-ordinates (m) and their rates (m/s) of the accepted states,
-    w(x, t) = sum_j Phi_j(x) q_j(t) with the shapes of vbi_bridge.modes (dimensionless,
+    w(x, t) = sum_j Phi_j(x) q_j(t) with the shapes of vbi_kernels.bridge.modes (dimensionless,
     each of modal mass half the bridge mass: sin(j pi x / l) on one simple span).
     y1d, y2d : (N, K) wheel and body velocities (m/s); y1dd, y2dd : (N, K) their
     accelerations (m/s^2), all upward, as the accepted states carry them (so an outside

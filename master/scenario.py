@@ -10,14 +10,14 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from vbi_bridge.beam import Beam, natural_frequencies
-from vbi_bridge.bridge import ModalBridge
-from vbi_bridge.errors import ParameterError, check_nonnegative, check_positive
-from vbi_bridge.modes import modal_basis
-from vbi_bridge.roughness import Harmonic, Smooth
-from vbi_bridge.steppers import make_stepper
-from vbi_vehicle.kinematics import SpeedLaw
-from vbi_vehicle.vehicle import GRAVITY, Fleet, Vehicle
+from vbi_kernels.bridge.beam import Beam, natural_frequencies
+from vbi_kernels.bridge.modal import ModalBridge
+from vbi_kernels.common.errors import ParameterError, check_nonnegative, check_positive
+from vbi_kernels.bridge.modes import modal_basis
+from vbi_kernels.bridge.roughness import Harmonic, Smooth
+from vbi_kernels.common.steppers import make_stepper
+from vbi_kernels.vehicle.kinematics import SpeedLaw
+from vbi_kernels.vehicle.model import GRAVITY, Fleet, Vehicle
 
 from .impact import ImpactSettings
 
@@ -142,7 +142,7 @@ class Scenario:
         if self.contact not in CONTACT_MODELS:
             raise ParameterError("contact", self.contact, f"must be one of {', '.join(CONTACT_MODELS)}")
         if self.contact == "compliant" and self.tyre is None:
-            raise ParameterError("tyre", None, "compliant contact needs a tyre (vbi_vehicle.tyre.Tyre)")
+            raise ParameterError("tyre", None, "compliant contact needs a tyre (vbi_kernels.vehicle.tyre.Tyre)")
         if hasattr(self.roughness, "check_covers"):   # a measured profile must span the bridge
             self.roughness.check_covers(self.beam.length)
         if self.monitors is None:
@@ -174,8 +174,8 @@ class Scenario:
         return Fleet.of(self.vehicles)
 
     def system(self):
-        """The discrete coupled equations of this scenario (master.coupled.CoupledSystem)."""
-        from .coupled import CoupledSystem
+        """The discrete coupled equations of this scenario (master.monolithic.CoupledSystem)."""
+        from .monolithic import CoupledSystem
         return CoupledSystem(self.bridge(), self.fleet(), self.speed, self.g,
                              self.tyre if self.contact == "compliant" else None)
 

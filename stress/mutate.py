@@ -7,7 +7,7 @@ to a scratch copy of the working tree and check that the relevant tests fail.
 Steps:
 
 1. copy the working tree (``git ls-files --cached --others --exclude-standard``: tracked and
-   new files with their uncommitted edits, links kept as links) into one scratch folder
+   new files with their uncommitted edits) into one scratch folder
    per job; each copy builds its own FMUs (master/cosim.py and build_fmus.py put them under
    the checkout they are imported from) and is run with its own packages first on
    PYTHONPATH, ahead of the editable install;
@@ -44,10 +44,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 MUTATIONS_FILE = ROOT / "stress" / "mutations.py"
-PACKAGE_DIRS = ("", "fmus/bridge", "fmus/vehicle")     # PYTHONPATH entries inside a copy
-PACKAGES = {"master": "master", "vbi_bridge": "fmus/bridge/vbi_bridge", "vbi_vehicle": "fmus/vehicle/vbi_vehicle"}
+PACKAGE_DIRS = ("",)     # PYTHONPATH entries inside a copy
+PACKAGES = {"master": "master", "vbi_kernels": "vbi_kernels", "fmus": "fmus", "vbi_cosim": "vbi_cosim"}
 # the canary: appended to the vehicle kernel, it must make the vehicle FMU's tests fail
-CANARY_FILE = "fmus/vehicle/vbi_vehicle/vehicle.py"
+CANARY_FILE = "vbi_kernels/vehicle/model.py"
 CANARY_CODE = ("\n\ndef contact_force(M1, M2, y1dd, y2dd, g=GRAVITY):   # stress/mutate.py canary\n"
                "    return 2.0 * ((M1 + M2) * g + M1 * y1dd + M2 * y2dd)\n")
 CANARY_TESTS = ("tests/test_fmu_vehicle.py",)
@@ -121,13 +121,7 @@ def snapshot(src: Path, dst: Path) -> int:
         if not os.path.lexists(s):        # deleted in the working tree, not yet in the index
             continue
         d.parent.mkdir(parents=True, exist_ok=True)
-        if s.is_symlink():                # the kernels shared by both FMUs: keep the link
-            target = os.readlink(s)
-            if os.path.isabs(target) or not (s.parent / target).resolve().is_relative_to(src.resolve()):
-                shutil.copy2(s, d)        # a link out of the tree: copy what it points to
-            else:
-                os.symlink(target, d)
-        elif s.is_file():
+        if s.is_file():
             shutil.copy2(s, d)
         n += 1
     return n
@@ -151,9 +145,9 @@ def clear_caches(copy: Path):
 
 def check_imports(python, copy: Path):
     """'' if the copy's packages are the ones imported there, else the problem."""
-    code = ("import json, os, master, vbi_bridge, vbi_vehicle, vbi_vehicle.steppers as s\n"
+    code = ("import json, os, master, vbi_kernels, fmus, vbi_cosim\n"
             "print(json.dumps({m.__name__: os.path.realpath(os.path.dirname(m.__file__)) "
-            "for m in (master, vbi_bridge, vbi_vehicle)} | {'link': os.path.realpath(s.__file__)}))")
+            "for m in (master, vbi_kernels, fmus, vbi_cosim)}))")
     done = subprocess.run([python, "-c", code], cwd=copy, env=run_env(copy), capture_output=True, text=True)
     if done.returncode:
         return f"importing the packages failed:\n{done.stderr[-2000:]}"
@@ -162,8 +156,6 @@ def check_imports(python, copy: Path):
     for name, rel in PACKAGES.items():
         if Path(found[name]) != real / rel:
             return f"{name} is imported from {found[name]}, not from the copy {real / rel}"
-    if Path(found["link"]) != real / "fmus/bridge/vbi_bridge/steppers.py":
-        return f"vbi_vehicle.steppers resolves to {found['link']}, not to the copy's shared file"
     return ""
 
 
@@ -388,7 +380,7 @@ def _run(args, mutations, scratch, logs, workers, started) -> int:
         if problem:
             say(f"mutate: copy {w.copy}: {problem}")
             return 2
-    say("mutate: imports resolve into the copies (master, vbi_bridge, vbi_vehicle and the shared stepper link)")
+    say("mutate: imports resolve into the copies (" + ", ".join(PACKAGES) + ")")
     w0 = workers[0]
     with w0.mutate(CANARY_FILE, lambda text: text + CANARY_CODE):
         status, seconds, failures, tail = w0.run("canary", list(CANARY_TESTS), 600)

@@ -1,8 +1,6 @@
 """The curated mutations of stress/mutate.py: one-line changes to the physics and the coupling.
 
-Each entry changes ONE line of one file (paths relative to the repository; for the kernels
-shared by both FMUs name the real file under fmus/bridge/vbi_bridge, not the link under
-fmus/vehicle/vbi_vehicle).  ``original`` must occur exactly once in that file: mutate.py
+Each entry changes ONE line of one file (paths relative to the repository).  ``original`` must occur exactly once in that file: mutate.py
 refuses to run (and ``--list`` shows NOT FOUND / NOT UNIQUE) when the code has moved, so an
 entry is updated by copying the new text of the line here, never silently skipped.
 ``tests`` are pytest files or node ids ("file::test" matches every parametrisation of the
@@ -46,10 +44,10 @@ MODES = "tests/test_beam_modes.py"
 STATIC = "tests/test_static.py"
 ROUGH = "tests/test_roughness.py"
 
-BRIDGE = "fmus/bridge/vbi_bridge/bridge.py"
-STEPPER = "fmus/bridge/vbi_bridge/steppers.py"      # vbi_vehicle/steppers.py links here
-VEH = "fmus/vehicle/vbi_vehicle/vehicle.py"
-TYRE_PY = "fmus/vehicle/vbi_vehicle/tyre.py"
+BRIDGE = "vbi_kernels/bridge/modal.py"
+STEPPER = "vbi_kernels/common/steppers.py"
+VEH = "vbi_kernels/vehicle/model.py"
+TYRE_PY = "vbi_kernels/vehicle/tyre.py"
 
 MUTATIONS = (
     # ---- the ones that once survived the suite (audit) ----------------------------------
@@ -73,12 +71,12 @@ MUTATIONS = (
              'c["eq73"] = (10 * s.eps6 * abs(p_c0) - abs(p_c0 - o.p_c)) / f_ref',
              "tolerance", "eq. 73 (contact force continuity after the pulse) accepted 10x looser",
              (IMPACT, MONO)),
-    Mutation("monolithic-recontact-gap-10um", "master/monolithic.py",
+    Mutation("monolithic-recontact-gap-10um", "master/solver.py",
              "(lambda hh, s=s: sysm.advance(state, hh).gap[s])",
              "(lambda hh, s=s: sysm.advance(state, hh).gap[s] - 1e-5)",
              "tolerance", "re-contact located where the wheel is still 10 um above the deck",
              (IMPACT, MONO, f"{COSIM}::test_event_location_through_the_fmus")),
-    Mutation("cosim-jacobi-is-gauss-seidel", "master/cosim.py",
+    Mutation("cosim-jacobi-is-gauss-seidel", "master/fmu_system.py",
              'seen = np.vstack([state.u, state.ud, state.udd]) * on if self.scheme == "jacobi" else deck',
              "seen = deck",
              "coupling", "the Jacobi scheme passes this step's deck to the vehicles (Gauss-Seidel)",
@@ -153,39 +151,39 @@ MUTATIONS = (
              (TYRE, FMU_V)),
 
     # ---- modes, beam, static ------------------------------------------------------------
-    Mutation("modes-normalisation-x1.02", "fmus/bridge/vbi_bridge/modes.py",
+    Mutation("modes-normalisation-x1.02", "vbi_kernels/bridge/modes.py",
              "coef = coef @ T * np.sqrt(half_mass)",
              "coef = coef @ T * np.sqrt(1.02 * half_mass)",
              "factor", "mode shapes normalised to 1.02 x half the bridge mass (q, modal outputs scaled)",
              (MODES, STATIC, REFS)),
-    Mutation("modes-moment-continuity-left-EI", "fmus/bridge/vbi_bridge/modes.py",
+    Mutation("modes-moment-continuity-left-EI", "vbi_kernels/bridge/modes.py",
              "ml, mr = EI[r] * sl ** 2, EI[r + 1] * sr ** 2",
              "ml, mr = EI[r] * sl ** 2, EI[r] * sr ** 2",
              "index", "EI w'' continuity at inner supports with the left span's EI on both sides",
              (MODES, STATIC, REFS)),
-    Mutation("beam-dsm-F2-x0.9", "fmus/bridge/vbi_bridge/beam.py",
+    Mutation("beam-dsm-F2-x0.9", "vbi_kernels/bridge/beam.py",
              "np.stack([F3 * l, F1 * l2, F4 * l, F2 * l2], -1)], -2) * (EI / l ** 3)[:, None, None]",
              "np.stack([F3 * l, F1 * l2, F4 * l, 0.9 * F2 * l2], -1)], -2) * (EI / l ** 3)[:, None, None]",
              "factor", "dynamic stiffness: the far-end rotational term F2 10 % low (wrong frequencies)",
              (MODES,)),
-    Mutation("static-kink-EI-span1", "fmus/bridge/vbi_bridge/static.py",
+    Mutation("static-kink-EI-span1", "vbi_kernels/bridge/static.py",
              "F[1, rows, dofs] = EI[:, None] * _hermite_dd(a, l)  # of an imposed curvature delta(x - a)",
              "F[1, rows, dofs] = EI[:1, None] * _hermite_dd(a, l)  # of an imposed curvature delta(x - a)",
              "index", "moment influence lines use the first evaluation point's EI for every point",
              (STATIC, REFS)),
 
     # ---- roughness -----------------------------------------------------------------------
-    Mutation("rough-harmonic-slope-no-k", "fmus/bridge/vbi_bridge/roughness.py",
+    Mutation("rough-harmonic-slope-no-k", "vbi_kernels/bridge/roughness.py",
              "return np.asarray(half * (1.0 - c)), np.asarray(half * k * np.sin(k * x)), np.asarray(half * k * k * c)",
              "return np.asarray(half * (1.0 - c)), np.asarray(half * np.sin(k * x)), np.asarray(half * k * k * c)",
              "factor", "harmonic roughness slope r' without its factor 2 pi / l (v r' in u' wrong)",
              (ROUGH, FMU_B)),
-    Mutation("rough-iso-midpoint-band-power", "fmus/bridge/vbi_bridge/roughness.py",
+    Mutation("rough-iso-midpoint-band-power", "vbi_kernels/bridge/roughness.py",
              "power = self.gd_n0 * ISO8608_N0 ** 2 * (1.0 / edges[:-1] - 1.0 / edges[1:])",
              "power = self.gd_n0 * (n / ISO8608_N0) ** -2.0 * dn",
              "factor", "ISO 8608 band power by the midpoint rule (the documented 6 % variance deficit)",
              (ROUGH,)),
-    Mutation("rough-paper-depth-24EI", "fmus/bridge/vbi_bridge/roughness.py",
+    Mutation("rough-paper-depth-24EI", "vbi_kernels/bridge/roughness.py",
              "return cls(depth=-r_d * weight * span ** 3 / (48.0 * EI), wavelength=span / r_l)",
              "return cls(depth=-r_d * weight * span ** 3 / (24.0 * EI), wavelength=span / r_l)",
              "factor", "the paper's roughness depth twice the r_d x static deflection",
@@ -198,23 +196,23 @@ MUTATIONS = (
              "factor", "eq. 4: the 2 v w_xt term of the surface acceleration halved",
              (MONO, IMPACT, FMU_B)),
 
-    # ---- the coupled step (master.coupled) -----------------------------------------------
-    Mutation("coupled-forces-at-step-end", "master/coupled.py",
+    # ---- the coupled step (master.monolithic) -----------------------------------------------
+    Mutation("coupled-forces-at-step-end", "master/monolithic.py",
              "x_tau = self.positions(t0 + theta * h)[loaded]",
              "x_tau = self.positions(t0 + h)[loaded]",
              "coupling", "the monolithic bridge loads the wheels at t + h, not at the collocation time",
              (MONO, FMU_B, REFS)),
-    Mutation("coupled-interface-solve-sign", "master/coupled.py",
+    Mutation("coupled-interface-solve-sign", "master/monolithic.py",
              "return np.linalg.solve(np.eye(nC) - dpc, pc0)",
              "return np.linalg.solve(np.eye(nC) + dpc, pc0)",
              "sign", "rigid-contact interface F1 = p_c(F1) solved with the sensitivity's sign flipped",
              (MONO, FMU_V)),
-    Mutation("coupled-plastic-deck-impulse-sign", "master/coupled.py",
+    Mutation("coupled-plastic-deck-impulse-sign", "master/monolithic.py",
              "return J, wheels, -(phi @ J) / self.bridge.modes.mass",
              "return J, wheels, (phi @ J) / self.bridge.modes.mass",
              "sign", "plastic impact pushes the deck up instead of down (momentum not balanced)",
              (MONO, IMPACT)),
-    Mutation("coupled-plastic-mobility-2m", "master/coupled.py",
+    Mutation("coupled-plastic-mobility-2m", "master/monolithic.py",
              "mobility = np.diag(1.0 / self.fleet.M1[wheels]) + phi.T @ (phi / self.bridge.modes.mass[:, None])",
              "mobility = np.diag(1.0 / self.fleet.M1[wheels]) + phi.T @ (phi / (2 * self.bridge.modes.mass[:, None]))",
              "factor", "the deck's point mobility halved in the plastic impulse (effective mass doubled)",
@@ -247,28 +245,28 @@ MUTATIONS = (
              "sign", "a wheel above the deck with opposite signs counts as compatible (eq. 67-70 case)",
              (IMPACT, MONO)),
 
-    # ---- the solver loop (master.monolithic) ---------------------------------------------------
-    Mutation("monolithic-detect-swapped", "master/monolithic.py",
+    # ---- the solver loop (master.solver) ---------------------------------------------------
+    Mutation("monolithic-detect-swapped", "master/solver.py",
              "if trial.F[s] < 0.0 <= state.F[s] and self.scenario.treatment(s) != \"ignore\":",
              "if state.F[s] < 0.0 <= trial.F[s] and self.scenario.treatment(s) != \"ignore\":",
              "index", "separation detected on the wrong edge (force turning compressive)",
              (MONO,)),
-    Mutation("monolithic-last-step-dropped", "master/monolithic.py",
+    Mutation("monolithic-last-step-dropped", "master/solver.py",
              "for k in range(1, self.n_total + 1):",
              "for k in range(1, self.n_total):",
              "off-by-one", "the step loop ends one step early (the exit / free vibration is cut short)",
              (MONO, REFS)),
-    Mutation("monolithic-free-steps-floor", "master/monolithic.py",
+    Mutation("monolithic-free-steps-floor", "master/solver.py",
              "self.n_total = scenario.steps + int(np.ceil(scenario.free_time / self.h - 1e-9))",
              "self.n_total = scenario.steps + int(scenario.free_time / self.h - 1e-9)",
              "off-by-one", "free-vibration steps rounded down: the run stops a step before free_time",
              (MONO, REFS)),
-    Mutation("monolithic-max-events-2", "master/monolithic.py",
+    Mutation("monolithic-max-events-2", "master/solver.py",
              "MAX_EVENTS_PER_STEP = 200",
              "MAX_EVENTS_PER_STEP = 2",
              "off-by-one", "at most 2 events per time step before the solver gives up",
              (EVENTS, MONO, IMPACT, f"{COSIM}::test_two_separations_in_one_macro_step")),
-    Mutation("monolithic-plastic-is-no-impact", "master/monolithic.py",
+    Mutation("monolithic-plastic-is-no-impact", "master/solver.py",
              'if self.scenario.treatment(s) == "no-impact":',
              'if self.scenario.treatment(s) in ("no-impact", "plastic"):',
              "treatment", "the 'plastic' treatment re-attaches without the plastic impulse",
@@ -285,17 +283,17 @@ MUTATIONS = (
              (MONO, REFS)),
 
     # ---- the co-simulation master ---------------------------------------------------------------
-    Mutation("cosim-residual-scale-x1e3", "master/cosim.py",
+    Mutation("cosim-residual-scale-x1e3", "master/fmu_system.py",
              "scale = max(weight, float(np.max(np.abs(F[unknown]))))",
              "scale = 1e3 * max(weight, float(np.max(np.abs(F[unknown]))))",
              "tolerance", "the interface residual scaled by 1000 axle loads: iteration stops 1000x early",
              (COSIM,)),
-    Mutation("cosim-predictor-sign", "master/cosim.py",
+    Mutation("cosim-predictor-sign", "master/fmu_system.py",
              "F[unknown] += state.F_rate[unknown] * h      # linear extrapolation as the first guess",
              "F[unknown] -= state.F_rate[unknown] * h      # linear extrapolation as the first guess",
              "sign", "the first guess extrapolates the force rate backwards",
              (COSIM,)),
-    Mutation("cosim-instant-x1e3", "master/cosim.py",
+    Mutation("cosim-instant-x1e3", "master/fmu_system.py",
              "h = EPS_STEP * self.h_macro",
              "h = 1e3 * EPS_STEP * self.h_macro",
              "tolerance", "an instant through the FMUs is a step of 1e-6 h, not EPS_STEP h",

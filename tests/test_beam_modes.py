@@ -5,10 +5,10 @@ import scipy.linalg
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from vbi_bridge.beam import (Beam, clamped_member_count, count_below, dynamic_stiffness,
+from vbi_kernels.bridge.beam import (Beam, clamped_member_count, count_below, dynamic_stiffness,
                              natural_frequencies)
-from vbi_bridge.errors import ParameterError
-from vbi_bridge.modes import mass_matrix, modal_basis, stiffness_matrix
+from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.bridge.modes import mass_matrix, modal_basis, stiffness_matrix
 
 L1, EI1, RHOA1 = 25.0, 3.2e9, 7.5e3  # one span, deliberately not unit values
 N_SINGLE = 6

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from master.cli import build_parser, check_reproduction_flags, main
-from master.cosim import solve_cosim
+from vbi_cosim.cli import build_parser, check_reproduction_flags, main
+from master.fmu_system import solve_cosim
 from master.scenario import paper_scenario
 
 
@@ -150,8 +150,8 @@ def test_bad_input_exits_2_with_one_line_naming_the_field(capsys, args, names):
 
 
 def test_entry_point_exit_code():
-    """The real process: ``python -m master`` with a bad flag exits 2, prints one line."""
-    proc = subprocess.run([sys.executable, "-m", "master", "run", "--alpha", "-2"], capture_output=True, text=True)
+    """The real process: ``python -m vbi_cosim`` with a bad flag exits 2, prints one line."""
+    proc = subprocess.run([sys.executable, "-m", "vbi_cosim", "run", "--alpha", "-2"], capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "alpha" in proc.stderr
 
@@ -192,7 +192,7 @@ def test_run_csv_is_where_run_writes(capsys, tmp_path):
     code, out, _ = run_cli(capsys, "run", "--preset", "paper-smooth", "--alpha", "0.3", "--solver", "monolithic",
                            "--steps", "50", "--csv", str(path), "--json")
     assert code == 0 and json.loads(out)["n_steps"] >= 50
-    from master.monolithic import solve
+    from master.solver import solve
     solve(paper_scenario(0.3, steps=50)).write_csv(tmp_path / "direct.csv")
     assert path.read_text() == (tmp_path / "direct.csv").read_text()
 

@@ -2,17 +2,17 @@
 import numpy as np
 import pytest
 
-from master.coupled import FLIGHT
-from master.cosim import CosimSystem, CouplingError, solve_cosim
+from master.state import FLIGHT
+from master.fmu_system import CosimSystem, CouplingError, solve_cosim
 from master.impact import ImpactSettings
-from master.monolithic import SolverError, solve
+from master.solver import SolverError, solve
 from master.scenario import Scenario, paper_scenario
-from vbi_bridge.beam import Beam
-from vbi_bridge.errors import ParameterError
-from vbi_bridge.roughness import Harmonic
-from vbi_vehicle.kinematics import SpeedLaw
-from vbi_vehicle.tyre import Tyre
-from vbi_vehicle.vehicle import Vehicle
+from vbi_kernels.bridge.beam import Beam
+from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.bridge.roughness import Harmonic
+from vbi_kernels.vehicle.kinematics import SpeedLaw
+from vbi_kernels.vehicle.tyre import Tyre
+from vbi_kernels.vehicle.model import Vehicle
 
 
 def same_events(mono, co, tol):

@@ -4,7 +4,7 @@ against values the code under test does not compute:
 * the paper's files against the presets (master.scenario.preset) run directly;
 * the multi-span files' static maxima against influence lines from Clapeyron's three-moment
   equation (below), for axle loads, offsets and speed read from the TOML text with tomllib
-  (not through master.scenario_file);
+  (not through vbi_cosim.scenario_file);
 * their dynamic response against the other solver (co-simulation against monolithic), and
   against the crawl-speed limit D_d -> 1 (a load crossing at walking pace is static).
 """
@@ -18,18 +18,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from master.cli import main
-from master.cosim import solve_cosim
-from master.monolithic import solve
+from vbi_cosim.cli import main
+from master.fmu_system import solve_cosim
+from master.solver import solve
 from master.scenario import preset
-from master.scenario_file import load_scenario
-from vbi_vehicle.kinematics import SpeedLaw
+from vbi_cosim.scenario_file import load_scenario
+from vbi_kernels.vehicle.kinematics import SpeedLaw
 
 from reference_beams import three_moment
 
 if sys.version_info >= (3, 11):
     import tomllib
-else:   # pragma: no cover - Python 3.10, as master.scenario_file
+else:   # pragma: no cover - Python 3.10, as vbi_cosim.scenario_file
     import tomli as tomllib
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"

@@ -27,12 +27,12 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:   # build_fmus.py lives at the top of the repository
     sys.path.insert(0, str(ROOT))
 import build_fmus  # noqa: E402
-from master.coupled import CONTACT
-from master.monolithic import solve
+from master.state import CONTACT
+from master.solver import solve
 from master.scenario import paper_scenario
-from vbi_bridge.beam import Beam
-from vbi_bridge.modes import modal_basis
-from vbi_bridge.roughness import make_roughness
+from vbi_kernels.bridge.beam import Beam
+from vbi_kernels.bridge.modes import modal_basis
+from vbi_kernels.bridge.roughness import make_roughness
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 SPAN, EI, RHOA = 25.0, 5.0e10, 1.0e4

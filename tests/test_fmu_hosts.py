@@ -32,9 +32,9 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:   # build_fmus.py lives at the top of the repository
     sys.path.insert(0, str(ROOT))
 import build_fmus  # noqa: E402
-from master.monolithic import solve  # noqa: E402
+from master.solver import solve  # noqa: E402
 from master.scenario import paper_scenario  # noqa: E402
-from vbi_vehicle.tyre import Tyre  # noqa: E402
+from vbi_kernels.vehicle.tyre import Tyre  # noqa: E402
 
 NS = 1_000_000_000      # libcosim counts time in nanoseconds
 ALPHA = 0.5             # the paper crossing: paper_scenario(0.5)

@@ -18,12 +18,13 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.validation import validate_fmu
-from master.coupled import CONTACT, CoupledSystem
-from master.monolithic import solve
+from master.monolithic import CoupledSystem
+from master.state import CONTACT
+from master.solver import solve
 from master.scenario import paper_scenario
-from vbi_vehicle.steppers import Stepper
-from vbi_vehicle.tyre import Tyre, step_compliant_ends
-from vbi_vehicle.vehicle import Fleet, Vehicle, free_flight_exact
+from vbi_kernels.common.steppers import Stepper
+from vbi_kernels.vehicle.tyre import Tyre, step_compliant_ends
+from vbi_kernels.vehicle.model import Fleet, Vehicle, free_flight_exact
 
 OUTPUTS = ("p_c", "y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "x", "v", "a", "gap")
 PARAMS = dict(M1=2.5e4, M2=1.0e5, k=1.0e5 * 12.0**2, c=2 * 0.125 * 1.0e5 * 12.0, g=9.81)
@@ -148,7 +149,7 @@ def test_fmpy_validation_and_capabilities(fmu_path):
 # -- rigid contact: the monolithic solver's vehicle part, step by step ------------------------
 @pytest.fixture(scope="module", params=["wilson", "newmark"])
 def monolithic_history(request):
-    """The coupled system stepped as master.monolithic does, keeping u, u', u'' and y2, p_c."""
+    """The coupled system stepped as master.solver does, keeping u, u', u'' and y2, p_c."""
     sc = paper_scenario(0.5, rough=True, recontact="no-impact", integrator=request.param)
     system = CoupledSystem(sc.bridge(), sc.fleet(), sc.speed, sc.g)
     h = sc.crossing_time / sc.steps
@@ -310,7 +311,7 @@ def test_leaving_contact_under_load_re_equilibrates(make):
 
 
 def test_flight_to_impact_with_no_force_continues_the_flight_exactly(make):
-    """Flight -> impact keeps the accelerations, as master.monolithic does (the pulse starts
+    """Flight -> impact keeps the accelerations, as master.solver does (the pulse starts
     at 0): with P = 0 the motion is the flight's, bit for bit."""
     a = make(PARAMS, u=0.0, ud=4e-2, mode=1, name="a")
     b = make(PARAMS, u=0.0, ud=4e-2, mode=1, name="b")
@@ -380,7 +381,7 @@ def test_compliant_contact_matches_the_kernel(make):
 
 @pytest.mark.parametrize("integrator", ["wilson", "newmark"])
 def test_compliant_contact_reproduces_the_monolithic_vehicle_through_separation(make, integrator):
-    """master.coupled's compliant (TYRE) step on the rough paper case at alpha = 0.7 with a
+    """master.monolithic's compliant (TYRE) step on the rough paper case at alpha = 0.7 with a
     stiff tyre, where the wheel leaves the deck and lands again by itself: driven with that
     run's surface history, the FMU gives its y1, y2 and tyre force at every step."""
     sc = paper_scenario(0.7, rough=True, contact="compliant", tyre=Tyre("linear", 1e10, 0.0),

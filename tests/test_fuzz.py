@@ -25,11 +25,11 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from master.cli import main
-from master.errors import PARAMETER_ERRORS
-from master.monolithic import SolverError, solve
+from vbi_cosim.cli import main
+from vbi_kernels.common.errors import ParameterError
+from master.solver import SolverError, solve
 from master.scenario import MAX_STEPS
-from master.scenario_file import loads_scenario
+from vbi_cosim.scenario_file import loads_scenario
 
 EXAMPLES = int(os.environ.get("VBI_FUZZ_EXAMPLES", "60"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=os.environ.get("VBI_FUZZ_RANDOM") != "1",
@@ -220,7 +220,7 @@ def solve_briefly(scenario, mutated):
     except SolverError as exc:
         assert str(exc).startswith("at t = "), str(exc)
         return "solver-error"
-    except PARAMETER_ERRORS as exc:   # found by a kernel when the bridge is built: its own field name
+    except ParameterError as exc:   # found by a kernel when the bridge is built: its own field name
         assert exc.field and "\n" not in str(exc) and str(exc).startswith(f"{exc.field} = "), str(exc)
         return "rejected at solve"
     finite_tree(result.summary())
@@ -234,7 +234,7 @@ def test_scenario_file_values_types_and_keys(case):
     doc, mutated = case
     try:
         scenario, options = loads_scenario(toml_doc(doc), base_dir=TMP)
-    except PARAMETER_ERRORS as exc:
+    except ParameterError as exc:
         assert mutated, f"the unmutated document was rejected: {exc}"
         check_rejection(exc, mutated)
         return
@@ -297,7 +297,7 @@ def test_scenario_file_roughness_profiles(profile, smoothing, name):
     smoothing_ok = smoothing is None or (isinstance(smoothing, float) and math.isfinite(smoothing) and smoothing >= 0)
     try:
         scenario, _ = loads_scenario(toml_doc(doc), base_dir=TMP)
-    except PARAMETER_ERRORS as exc:
+    except ParameterError as exc:
         line = str(exc)
         assert "\n" not in line
         assert exc.field in ("roughness.path", "roughness.smoothing"), line
@@ -488,7 +488,7 @@ def _fmu(name):
     """(model description, unzipped folder) of the FMU ``name``, built once (cached)."""
     from fmpy import extract, read_model_description
 
-    from master.cosim import ensure_fmus
+    from fmus.build import ensure_fmus
     path = ensure_fmus(1)[name]
     return read_model_description(str(path)), extract(str(path), str(TMP / f"unzipped-{name}"))
 

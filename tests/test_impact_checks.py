@@ -22,9 +22,9 @@ import math
 import numpy as np
 import pytest
 
-from master.coupled import CONTACT, FLIGHT, IMPACT
+from master.state import CONTACT, FLIGHT, IMPACT
 from master.impact import ImpactSettings
-from master.monolithic import solve
+from master.solver import solve
 from master.scenario import paper_scenario
 
 ALPHA = 0.64                       # the paper's rough case that separates and re-contacts

@@ -5,12 +5,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from master.coupled import AHEAD, CONTACT, FLIGHT, GONE, CoupledSystem
-from master.monolithic import solve
+from master.monolithic import CoupledSystem
+from master.state import AHEAD, CONTACT, FLIGHT, GONE
+from master.solver import solve
 from master.scenario import Scenario, paper_scenario
-from vbi_bridge.beam import Beam
-from vbi_vehicle.kinematics import SpeedLaw
-from vbi_vehicle.vehicle import Vehicle
+from vbi_kernels.bridge.beam import Beam
+from vbi_kernels.vehicle.kinematics import SpeedLaw
+from vbi_kernels.vehicle.model import Vehicle
 
 # D_d of the closed-form moving-force series below, converged in modes (docs/readings.md, Reference values)
 MOVING_FORCE_DD = {0.1: 1.0965, 0.3: 1.4105, 0.5: 1.7054, 0.6: 1.7311, 0.8: 1.6762}
@@ -165,7 +166,7 @@ def test_three_span_moving_forces_match_direct_modal_integration():
     """Vehicles that act as moving forces (1 kg wheels, bodies on a very soft suspension) on a
     3-span bridge: the solver's bridge equals the moving-force modal ODE solved by scipy."""
     from scipy.integrate import solve_ivp
-    from vbi_bridge.modes import modal_basis
+    from vbi_kernels.bridge.modes import modal_basis
 
     beam = Beam((20.0, 30.0, 20.0), (4e10, 6e10, 4e10), (9e3, 1.1e4, 9e3))
     vehicles = tuple(Vehicle(M1=1.0, M2=2e4, k=2e4 * 0.05**2, c=0.0, offset=o) for o in (0.0, 15.0, 35.0))
@@ -202,7 +203,7 @@ def moving_oscillators_reference(beam, vehicles, v0, acc, n_modes, t_eval, g):
     Entry and exit times from the closed form of x(t) = v0 t + a t^2 / 2 - offset.
     Returns (modes, q (n, K), entry times, exit times)."""
     from scipy.integrate import solve_ivp
-    from vbi_bridge.modes import modal_basis
+    from vbi_kernels.bridge.modes import modal_basis
 
     modes = modal_basis(beam, n_modes)
     m, K, n, L = modes.mass, modes.stiffness, n_modes, beam.length
@@ -303,7 +304,7 @@ def test_free_vibration_after_exit_conserves_energy_with_newmark():
 
 def test_per_vehicle_treatment_and_writers(tmp_path):
     beam = Beam.uniform((25.0,), 5e10, 1e4)
-    from vbi_bridge.roughness import Harmonic
+    from vbi_kernels.bridge.roughness import Harmonic
     vehicles = tuple(Vehicle.from_ratios(6e4, 0.25, 12.0, 0.125, offset=o) for o in (0.0, 10.0))
     sc = Scenario(beam, vehicles, SpeedLaw(60.0), roughness=Harmonic(-0.006, 2.5),
                   recontact=("ignore", "no-impact"), steps=400)

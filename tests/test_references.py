@@ -13,13 +13,13 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
-from master.monolithic import solve
+from master.solver import solve
 from master.scenario import paper_scenario
-from vbi_bridge.beam import Beam
-from vbi_bridge.bridge import ModalBridge
-from vbi_bridge.modes import modal_basis
-from vbi_bridge.static import influence_lines
-from vbi_bridge.steppers import Stepper
+from vbi_kernels.bridge.beam import Beam
+from vbi_kernels.bridge.modal import ModalBridge
+from vbi_kernels.bridge.modes import modal_basis
+from vbi_kernels.bridge.static import influence_lines
+from vbi_kernels.common.steppers import Stepper
 
 # --- 1. moving force: mid-span moment and D_m against the closed-form series -------------
 
@@ -220,7 +220,7 @@ def test_modal_static_moments_on_three_unequal_spans_match_fe():
 
 @pytest.mark.parametrize("beam", [THREE, OVERHANG], ids=["three-unequal", "overhang-clamped"])
 def test_influence_lines_match_fe(beam):
-    """vbi_bridge.static.influence_lines (used for the D factors' static maxima) against the
+    """vbi_kernels.bridge.static.influence_lines (used for the D factors' static maxima) against the
     FE at mid-spans, supports, ends and quarter points, for 2 loads between each two of
     them (none close to a node, so the FE has no tiny element to lose digits in): exact to
     round-off (achieved 1.1e-13 and 1.5e-12 of the largest value).  Tolerance 1e-11."""

@@ -11,7 +11,7 @@ RUNS = 50
 
 
 def _run(_):
-    proc = subprocess.run([sys.executable, "-m", "master", "run", "--preset", "paper-rough", "--alpha", "0.64",
+    proc = subprocess.run([sys.executable, "-m", "vbi_cosim", "run", "--preset", "paper-rough", "--alpha", "0.64",
                            "--steps", "30", "--json"], capture_output=True, text=True, timeout=300)
     return proc.returncode, proc.stderr[-500:]
 

@@ -7,10 +7,10 @@ import os
 import numpy as np
 import pytest
 
-from master.cli import main
-from master.figures import FIGURES, draw_all, read_history_csv, read_results, read_sweep_csv
-from master.cosim import solve_cosim
-from master.reproduce import HISTORY_ALPHA, QUICK_SWEEPS
+from vbi_cosim.cli import main
+from vbi_cosim.figures import FIGURES, draw_all, read_history_csv, read_results, read_sweep_csv
+from master.fmu_system import solve_cosim
+from vbi_cosim.reproduce import HISTORY_ALPHA, QUICK_SWEEPS
 from master.scenario import paper_scenario
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -176,10 +176,10 @@ def test_the_monolithic_reproduction_keeps_the_cosim_results(tmp_path, monkeypat
     (["--solver", "monolithic", "--out", "results"], "results", "monolithic"),   # asked for: replaced
 ])
 def test_the_reproductions_folder_per_solver(monkeypatch, capsys, args, folder, solver):
-    import master.reproduce
+    import vbi_cosim.reproduce
 
     calls = []
-    monkeypatch.setattr(master.reproduce, "reproduce",
+    monkeypatch.setattr(vbi_cosim.reproduce, "reproduce",
                         lambda out, **kw: calls.append((out, kw)) or {"sweeps": {}, "files": []})
     assert main(args) == 0
     assert calls == [(folder, dict(workers=2, quick=False, solver=solver))]

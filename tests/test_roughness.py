@@ -1,12 +1,12 @@
-"""Tests of vbi_bridge.roughness against closed forms, finite differences and spectra."""
+"""Tests of vbi_kernels.bridge.roughness against closed forms, finite differences and spectra."""
 import json
 import math
 
 import numpy as np
 import pytest
 
-from vbi_bridge.errors import ParameterError
-from vbi_bridge.roughness import ISO8608, Harmonic, Profile, Smooth, make_roughness
+from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.bridge.roughness import ISO8608, Harmonic, Profile, Smooth, make_roughness
 
 TWO_PI = 2.0 * math.pi
 

@@ -1,4 +1,4 @@
-"""Scenario files (master.scenario_file, ``vbi-cosim run SCENARIO.toml``): the examples' contents,
+"""Scenario files (vbi_cosim.scenario_file, ``vbi-cosim run SCENARIO.toml``): the examples' contents,
 the paper's files are the presets, a file runs the crossing built by hand, every bad input is
 one line naming its key (exit 2).  The examples' numbers: tests/test_examples.py."""
 import json
@@ -10,15 +10,15 @@ import pytest
 
 from scipy.optimize import brentq
 
-from master.cli import main
-from master.monolithic import solve
+from vbi_cosim.cli import main
+from master.solver import solve
 from master.scenario import Scenario, preset
-from master.scenario_file import load_scenario, loads_scenario
-from vbi_bridge.beam import Beam
-from vbi_bridge.errors import ParameterError
-from vbi_bridge.roughness import ISO8608, Harmonic, Profile
-from vbi_vehicle.kinematics import SpeedLaw
-from vbi_vehicle.vehicle import Vehicle
+from vbi_cosim.scenario_file import load_scenario, loads_scenario
+from vbi_kernels.bridge.beam import Beam
+from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.bridge.roughness import ISO8608, Harmonic, Profile
+from vbi_kernels.vehicle.kinematics import SpeedLaw
+from vbi_kernels.vehicle.model import Vehicle
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

@@ -86,7 +86,7 @@ def test_the_bound_trips_on_a_leak_of_100_kib_a_run():
 def test_sys_path_unchanged_over_instantiations():
     """pythonfmu puts each instance's resources folder on sys.path for good; closing a
     CosimSystem takes its folders off, so new systems one after another add nothing."""
-    from master.cosim import CosimSystem
+    from master.fmu_system import CosimSystem
     from master.scenario import paper_scenario
 
     scenario, before = paper_scenario(0.5, rough=True, steps=10), list(sys.path)

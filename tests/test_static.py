@@ -3,10 +3,10 @@ the modal static limit."""
 import numpy as np
 import pytest
 
-from vbi_bridge.beam import Beam
-from vbi_bridge.errors import ParameterError
-from vbi_bridge.modes import modal_basis
-from vbi_bridge.static import influence_lines, static_response
+from vbi_kernels.bridge.beam import Beam
+from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.bridge.modes import modal_basis
+from vbi_kernels.bridge.static import influence_lines, static_response
 
 from reference_beams import three_moment
 

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from vbi_bridge.steppers import Stepper, make_stepper
-from vbi_bridge.errors import ParameterError  # noqa: F401  (errors module importable)
+from vbi_kernels.common.steppers import Stepper, make_stepper
+from vbi_kernels.common.errors import ParameterError  # noqa: F401  (errors module importable)
 
 OMEGA, ZETA = 2.0 * np.pi, 0.05
 

@@ -1,4 +1,4 @@
-"""Speed sweeps (master.sweep, ``vbi-cosim sweep``): resumable files, process pool against
+"""Speed sweeps (vbi_cosim.sweep, ``vbi-cosim sweep``): resumable files, process pool against
 dask, FMU instances reused between runs (CosimSystem.reconfigure), bad --alpha."""
 import json
 import os
@@ -11,14 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from master.cli import build_parser, main
-from master.cosim import CosimSystem, solve_cosim
-from master.monolithic import solve
+from vbi_cosim.cli import build_parser, main
+from master.fmu_system import CosimSystem, solve_cosim
+from master.solver import solve
 from master.scenario import paper_scenario
-from master.sweep import (CSV_FIELDS, SweepError, build_spec, cmd_sweep, parse_alpha, read_journal, run_sweep,
+from vbi_cosim.sweep import (CSV_FIELDS, SweepError, build_spec, cmd_sweep, parse_alpha, read_journal, run_sweep,
                           spec_from_manifest)
-from vbi_bridge.errors import ParameterError
-from vbi_vehicle.vehicle import Vehicle
+from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.vehicle.model import Vehicle
 
 ROOT = Path(__file__).resolve().parent.parent
 # monolithic, rough deck, no-impact: quick runs, with separations above alpha ~ 0.59
@@ -29,7 +29,7 @@ STEPS = 100   # coarser than the paper's 200: the same code paths, quicker runs
 
 
 def cli(args, **kw):
-    return subprocess.run([sys.executable, "-m", "master", *args], capture_output=True, text=True, cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "vbi_cosim", *args], capture_output=True, text=True, cwd=ROOT,
                           timeout=120, **kw)
 
 
@@ -81,8 +81,8 @@ def test_other_usage_errors_exit_2(capsys, tmp_path, args, names):
 # workers.  No clock decides when.
 KILL_AFTER = """
 import os, signal, sys
-from master.cli import build_parser
-from master.sweep import cmd_sweep
+from vbi_cosim.cli import build_parser
+from vbi_cosim.sweep import cmd_sweep
 n_rows, seen = int(sys.argv[1]), []
 def kill(key, row):
     seen.append(key)
@@ -95,8 +95,8 @@ sys.exit(cmd_sweep(build_parser().parse_args(sys.argv[2:]), on_row=kill))
 # stops it and prints how to continue.
 INTERRUPT_AFTER = """
 import os, signal, sys, time
-from master.cli import build_parser
-from master.sweep import cmd_sweep
+from vbi_cosim.cli import build_parser
+from vbi_cosim.sweep import cmd_sweep
 signal.signal(signal.SIGINT, signal.default_int_handler)
 n_rows, seen = int(sys.argv[1]), []
 def interrupt(key, row):
@@ -405,8 +405,8 @@ def test_alpha_in_a_file_and_in_a_sweep_is_the_same_speed_on_three_spans(tmp_pat
     alpha 0.1 give one speed, alpha omega_1 L / pi with L the longest span (40 m) and omega_1
     the bridge's first natural frequency, and the same D_d.  (A sweep once used the first
     span: 17.45 against 23.26 m/s, D_d 1.3829 against 1.6714.)"""
-    from master.scenario_file import load_scenario
-    from vbi_bridge.beam import natural_frequencies
+    from vbi_cosim.scenario_file import load_scenario
+    from vbi_kernels.bridge.beam import natural_frequencies
 
     text = (ROOT / "examples" / "highway_3span_iso_c.toml").read_text()
     assert "v0_kmh = 90.0" in text

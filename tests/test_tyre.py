@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from vbi_vehicle.errors import ParameterError
-from vbi_vehicle.steppers import Stepper
-from vbi_vehicle.tyre import TYRE_LAWS, Tyre, step_compliant, step_compliant_ends, tyre_force
-from vbi_vehicle.vehicle import Fleet, Vehicle, free_flight_exact, step_contact, step_free
+from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.common.steppers import Stepper
+from vbi_kernels.vehicle.tyre import TYRE_LAWS, Tyre, step_compliant, step_compliant_ends, tyre_force
+from vbi_kernels.vehicle.model import Fleet, Vehicle, free_flight_exact, step_contact, step_free
 
 G = 9.81
 VEH = Vehicle(M1=2.5e4, M2=1.0e5, k=1.0e5 * 12.0**2, c=2 * 0.125 * 1.0e5 * 12.0)

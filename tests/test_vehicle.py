@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from vbi_vehicle.errors import ParameterError
-from vbi_bridge.steppers import Stepper
-from vbi_vehicle.kinematics import SpeedLaw
-from vbi_vehicle.vehicle import Fleet, Vehicle, contact_force, free_flight_exact, step_contact, step_free
+from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.common.steppers import Stepper
+from vbi_kernels.vehicle.kinematics import SpeedLaw
+from vbi_kernels.vehicle.model import Fleet, Vehicle, contact_force, free_flight_exact, step_contact, step_free
 
 VEH = Vehicle(M1=2.5e4, M2=1.0e5, k=1.0e5 * 12.0**2, c=2 * 0.125 * 1.0e5 * 12.0)
 G = 9.81

@@ -16,13 +16,13 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, In
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
-from vbi_bridge.beam import Beam
-from vbi_bridge.bridge import ModalBridge
-from vbi_bridge.errors import ParameterError
-from vbi_bridge.fmu_support import MAX_SUBSTEPS, SlaveSupport, finite_inputs, parse_floats
-from vbi_bridge.modes import modal_basis
-from vbi_bridge.roughness import make_roughness
-from vbi_bridge.steppers import make_stepper
+from vbi_kernels.bridge.beam import Beam
+from vbi_kernels.bridge.modal import ModalBridge
+from vbi_kernels.common.errors import ParameterError
+from fmus.support import MAX_SUBSTEPS, SlaveSupport, finite_inputs, parse_floats
+from vbi_kernels.bridge.modes import modal_basis
+from vbi_kernels.bridge.roughness import make_roughness
+from vbi_kernels.common.steppers import make_stepper
 
 PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causality.output
 FIXED, CONT, DISC, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete, Fmi2Initial.exact

@@ -17,12 +17,12 @@ import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
 
-from vbi_vehicle.errors import ParameterError, check_finite, check_nonnegative, check_positive
-from vbi_vehicle.fmu_support import MAX_SUBSTEPS, SlaveSupport, finite_inputs
-from vbi_vehicle.kinematics import SpeedLaw
-from vbi_vehicle.steppers import make_stepper
-from vbi_vehicle.tyre import Tyre, step_compliant_ends
-from vbi_vehicle.vehicle import Fleet, Vehicle, contact_force, step_contact, step_free
+from vbi_kernels.common.errors import ParameterError, check_finite, check_nonnegative, check_positive
+from fmus.support import MAX_SUBSTEPS, SlaveSupport, finite_inputs
+from vbi_kernels.vehicle.kinematics import SpeedLaw
+from vbi_kernels.common.steppers import make_stepper
+from vbi_kernels.vehicle.tyre import Tyre, step_compliant_ends
+from vbi_kernels.vehicle.model import Fleet, Vehicle, contact_force, step_contact, step_free
 
 PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causality.output
 FIXED, CONT, DISC, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete, Fmi2Initial.exact
@@ -181,7 +181,7 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
                 self._step_compliant(dt, ub, udb)
             elif self._mode == CONTACT:
                 # the wheel rides the surface from its state at the sub-step start (after a
-                # re-attach: its flight state), as master.coupled steps it
+                # re-attach: its flight state), as master.monolithic steps it
                 y2 = step_contact(st, dt, self._fleet, *self._arr(self.y2, self.y2d, self.y2dd),
                                   *self._arr(st.at_collocation(self.y1, ub), st.at_collocation(self.y1d, udb)))
                 self.y2, self.y2d, self.y2dd = (float(x[0]) for x in y2)

@@ -1,8 +1,6 @@
-"""The one error type of the kernels: a bad parameter, named with its value.
-
-Shared by both kernel packages (``vbi_vehicle/errors.py`` links here) so that the CLI,
-the FMU slaves and the master report every bad input the same way.
-"""
+"""The one error type of the project: a bad parameter, named with its value, and the value
+checks that raise it; the CLI, the scenario files, the FMU slaves and the master all report
+a bad input this way."""
 from __future__ import annotations
 
 import math
@@ -23,6 +21,8 @@ def _number(field, value):
         number = float(value)
     except (TypeError, ValueError):
         raise ParameterError(field, value, "must be a number") from None
+    except OverflowError:   # a whole number beyond floating-point range
+        raise ParameterError(field, value, "must be a finite number") from None
     if isinstance(value, bool) or not math.isfinite(number):
         raise ParameterError(field, value, "must be a finite number")
     return number

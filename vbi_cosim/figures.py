@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 
-from vbi_bridge.errors import ParameterError
+from vbi_kernels.common.errors import ParameterError
 
 __all__ = ["draw_all", "read_results", "read_sweep_csv", "read_history_csv", "FIGURES"]
 
@@ -39,7 +39,7 @@ STYLE = {"ignore": ("-", "(a) separation ignored"), "no-impact": ("--", "(b) sep
 
 # -- reading back ---------------------------------------------------------------------------
 def read_sweep_csv(path) -> list:
-    """Rows of a sweep CSV (master.reproduce.write_sweep_csv) with their types restored."""
+    """Rows of a sweep CSV (vbi_cosim.reproduce.write_sweep_csv) with their types restored."""
     with open(path, newline="") as fh:
         rows = list(csv.DictReader(fh))
     out = []
@@ -182,7 +182,7 @@ def _draw_histories(plt, save, histories, velocities):
     weight = h["weight"]   # (m1 + m2) g: the paper's force ratio
     first = h["impacts"][0]
     if first.get("p_im") is not None:   # fig. 9: the assumed pulse, as matched at the first impact
-        from .impact import Pulse
+        from master.impact import Pulse
 
         settings = h.get("impact_settings", {})
         pulse = Pulse(0.0, 1.0, first["p_im"] / weight, first["p_c0"] / weight,

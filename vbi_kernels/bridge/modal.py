@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ParameterError, check_nonnegative
+from ..common.errors import ParameterError, check_nonnegative
 from .modes import Modes
 from .roughness import Smooth
-from .steppers import Stepper
+from ..common.steppers import Stepper
 
 __all__ = ["ModalBridge"]
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from ..common.errors import ParameterError
 
 __all__ = ["END_CONDITIONS", "Beam", "dynamic_stiffness", "clamped_member_count",
            "count_below", "natural_frequencies", "free_dofs", "MAX_FREQUENCIES"]

@@ -13,10 +13,10 @@ import os
 
 import numpy as np
 
-from .cosim import solve_cosim
-from .monolithic import solve
-from .results import atomic_write, jsonable
-from .scenario import paper_scenario
+from master.fmu_system import solve_cosim
+from master.solver import solve
+from master.results import atomic_write, jsonable
+from master.scenario import paper_scenario
 
 __all__ = ["reproduce", "SWEEPS", "QUICK_SWEEPS"]
 
@@ -39,7 +39,7 @@ ROW_FIELDS = ("alpha", "recontact", "Dd", "Dm", "min_contact_force_ratio", "n_se
 
 
 def run_sweep(rough, alphas, treatments, workers=1, progress=True, *, solver="monolithic"):
-    """One sweep through master.sweep (``workers`` processes, or this one for 1); rows in
+    """One sweep through vbi_cosim.sweep (``workers`` processes, or this one for 1); rows in
     the order treatments x alphas.  A run the solver stops ends the reproduction."""
     from .sweep import build_spec
     from .sweep import run_sweep as sweep

@@ -49,7 +49,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .scenario import fundamental_frequency, speed_from_alpha
+from master.scenario import fundamental_frequency, speed_from_alpha
 
 __all__ = ["SweepSpec", "SweepError", "parse_alpha", "build_spec", "spec_from_manifest", "run_sweep", "run_job",
            "read_journal", "CSV_FIELDS", "add_sweep_parser", "cmd_sweep", "resume_command", "EXECUTORS"]
@@ -123,7 +123,7 @@ class SweepSpec:
         return [(_label(t), float(a)) for t in self.treatments for a in self.alphas]
 
     def scenario(self, alpha, treatment):
-        from .scenario import preset
+        from master.scenario import preset
 
         if "preset" in self.source:
             return preset(self.source["preset"], alpha=float(alpha), recontact=treatment, **self.overrides)
@@ -133,7 +133,7 @@ class SweepSpec:
 def _file_scenario(base, alpha, treatment, overrides):
     """The file's scenario at the speed of ``alpha`` (scenario.speed_from_alpha; the
     acceleration and the start kept)."""
-    from vbi_vehicle.kinematics import SpeedLaw
+    from vbi_kernels.vehicle.kinematics import SpeedLaw
 
     speed = SpeedLaw(speed_from_alpha(alpha, base.beam), base.speed.a, base.speed.x0)
     meta = {**base.meta, "alpha": alpha, "omega_1": fundamental_frequency(base.beam)}
@@ -147,11 +147,11 @@ _COSIM_KEYS = {"scheme": "scheme", "acceleration": "acceleration", "coupling_tol
 
 def build_spec(*, preset=None, path=None, alphas, treatments=None, solver=None, steps=None, n_modes=None,
                cosim=None) -> SweepSpec:
-    """A SweepSpec from a preset name or a scenario file (master.scenario_file.load_scenario),
+    """A SweepSpec from a preset name or a scenario file (vbi_cosim.scenario_file.load_scenario),
     with every run's scenario built and checked (ParameterError names a bad field)."""
-    from vbi_bridge.errors import ParameterError
+    from vbi_kernels.common.errors import ParameterError
 
-    from .scenario import PRESETS, RECONTACT
+    from master.scenario import PRESETS, RECONTACT
 
     if (preset is None) == (path is None):
         raise SweepError("give a scenario: --preset NAME or SCENARIO.toml (one of them)")
@@ -167,7 +167,7 @@ def build_spec(*, preset=None, path=None, alphas, treatments=None, solver=None, 
         try:
             from .scenario_file import load_scenario
         except ImportError as exc:
-            raise SweepError(f"scenario files need master.scenario_file ({exc}); use --preset") from None
+            raise SweepError(f"scenario files need vbi_cosim.scenario_file ({exc}); use --preset") from None
         path = Path(path)
         if not path.is_file():
             raise SweepError(f"SCENARIO.toml: no such file: {path}")
@@ -227,7 +227,8 @@ def spec_from_manifest(manifest, *, preset=None, path=None, alphas=None, treatme
 
 
 def _check_for_cosim(scenario, cosim_kw):
-    from .cosim import bridge_parameters, check_cosim_scenario
+    from master.fmu_parameters import bridge_parameters
+    from master.fmu_system import check_cosim_scenario
     check_cosim_scenario(scenario, cosim_kw.get("scheme", "implicit"), cosim_kw.get("allow_unstable", False))
     bridge_parameters(scenario)          # a roughness the bridge FMU cannot take raises
 
@@ -251,7 +252,7 @@ def _close_all():
 
 def _system_for(scenario, options):
     """This thread's CosimSystem for the scenario's vehicle count, moved to ``scenario``."""
-    from .cosim import CosimSystem, modal_slots
+    from master.fmu_system import CosimSystem, modal_slots
 
     systems = getattr(_local, "systems", None)
     if systems is None:
@@ -303,7 +304,7 @@ def _result_row(result) -> dict:
 def run_job(job: dict) -> dict:
     """One run of a sweep (in a worker): ``job`` has alpha, recontact (label), scenario,
     solver and cosim options; returns the row (deterministic fields + worker facts)."""
-    from .monolithic import SolverError, solve
+    from master.solver import SolverError, solve
 
     scenario, solver = job["scenario"], job["solver"]
     start = time.perf_counter()
@@ -449,7 +450,7 @@ def read_journal(path):
 
 
 def _encode(obj) -> bytes:
-    from .results import jsonable
+    from master.results import jsonable
     return (json.dumps(jsonable(obj), separators=(",", ":")) + "\n").encode()
 
 
@@ -580,8 +581,8 @@ def _write_summary(paths, manifest, rows, order, status, failed, wall):
 # -- command line -----------------------------------------------------------------------------------------
 def add_sweep_parser(sub):
     """The ``sweep`` subcommand on the CLI's subparsers."""
-    from .cli import positive_int
-    from .scenario import PRESETS, RECONTACT
+    from .args import positive_int
+    from master.scenario import PRESETS, RECONTACT
 
     p = sub.add_parser(
         "sweep", help="a speed sweep: one crossing per alpha (and re-contact treatment), parallel, resumable",
@@ -629,7 +630,7 @@ def resume_command(out) -> str:
 
 def cmd_sweep(args, *, on_row=None) -> int:
     """``vbi-cosim sweep``; ``on_row`` as in run_sweep."""
-    from .cli import UsageError
+    from .args import UsageError
 
     if args.scenario is not None and args.preset is not None:
         raise UsageError("give --preset NAME or SCENARIO.toml, not both")

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError, check_finite, check_positive
+from ..common.errors import ParameterError, check_finite, check_positive
 
 __all__ = ["SpeedLaw"]
 

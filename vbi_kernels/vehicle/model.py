@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError, check_nonnegative, check_positive
+from ..common.errors import ParameterError, check_nonnegative, check_positive
 
 __all__ = ["Vehicle", "Fleet", "contact_force", "step_contact", "step_free", "free_matrices",
            "free_flight_exact", "GRAVITY"]

@@ -14,38 +14,34 @@ equations: the two agree to the coupling tolerance.
 """
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import math
 import shutil
 import sys
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 import numpy as np
 
-from vbi_bridge.errors import ParameterError
+from fmus.build import MODAL_SLOTS, ensure_fmus
+from vbi_kernels.common.errors import ParameterError
 
-from .coupled import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
+from .state import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
 from .coupling import make_accelerator
+from .fmi import Instance, StepRefused
+from .fmu_parameters import bridge_parameters, vehicle_parameters
 
-__all__ = ["CosimSystem", "CosimState", "CouplingError", "CouplingStats", "SCHEMES", "BUILD_DIR", "MODAL_SLOTS",
-           "modal_slots", "solve_cosim", "ensure_fmus", "bridge_parameters", "vehicle_parameters",
+__all__ = ["CosimSystem", "CosimState", "CouplingError", "CouplingStats", "SCHEMES", "modal_slots", "solve_cosim",
            "check_cosim_scenario"]
 
 SCHEMES = ("implicit", "gauss-seidel", "jacobi")
 EPS_STEP = 1e-9          # an instant is a macro step of this fraction: its O(EPS_STEP) difference
                          # from the monolithic solver's limit of a vanishing step stays below 1e-10
-MODAL_SLOTS = 50         # modal output slots of a bridge FMU built for co-simulation, at least
 BLOW_UP = 1e3            # contact forces beyond this many axle loads: the coupling diverged
 FMU_MODE = {AHEAD: 1, CONTACT: 1, GONE: 1, TYRE: 1, FLIGHT: 2, IMPACT: 3}
-#: The checkout's build folder: the FMUs (build/fmus/axlesN-modalM) and the lock workers take
-#: while they build them (master.sweep).
-BUILD_DIR = Path(__file__).resolve().parent.parent / "build"
 
 
 class CouplingError(RuntimeError):
-    """The interface iteration did not converge (time and residual in the message)."""
+    """The interface iteration did not converge (time and residual in the message), or an
+    FMU refused a step."""
 
 
 @dataclass(frozen=True)
@@ -58,136 +54,6 @@ class CosimState(State):
     F_rate: np.ndarray = None   # dF/dt over the last step (N/s): the predictor of the next
     clocks: tuple = ()          # time of each vehicle FMU: one off the bridge is not stepped
     udd: np.ndarray = None      # deck acceleration under each wheel (eq. 4), m/s^2
-
-
-class _Snapshot:
-    """An FMU state handle, freed when the last reference goes."""
-
-    __slots__ = ("owner", "handle")
-
-    def __init__(self, owner, handle):
-        self.owner, self.handle = owner, handle
-
-    def __del__(self):
-        owner = self.owner
-        if owner is not None and owner.alive:
-            try:
-                owner.fmu.freeFMUstate(self.handle)
-            except Exception:   # noqa: BLE001 - a finaliser must not raise
-                pass
-
-
-class _Log:
-    """The master's FMU logger: created once, never freed (the FMUs keep its pointer), files
-    each message under its instance name.  It does not go through fmpy's logger proxy, which
-    holds one process-wide callback (the last registered) and would steal or lose other
-    hosts' messages in the same process; the slaves send '%' as '%%', so the message is the
-    text itself once '%%' is folded back."""
-
-    _instance = None
-
-    def __init__(self):
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        self.messages = {}
-        self._logger = fmi2CallbackLoggerTYPE(self._log)
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = self._logger
-        libc = ctypes.CDLL(None)
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
-
-    def _log(self, component, instance, status, category, message):
-        name = instance.decode(errors="replace") if instance else ""
-        text = message.decode(errors="replace").replace("%%", "%") if message else ""
-        self.messages.setdefault(name, []).append((status, text))
-
-    @classmethod
-    def get(cls):
-        if cls._instance is None:
-            cls._instance = cls()
-        return cls._instance
-
-
-_NAMES = iter(range(1, 1 << 62))
-
-
-class _Instance:
-    """One FMU instance through fmpy's low-level API, variables addressed by name."""
-
-    def __init__(self, path, unzipdir, name):
-        from fmpy import read_model_description
-        from fmpy.fmi2 import FMU2Slave
-
-        md = read_model_description(path)
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.types = {v.name: v.type for v in md.modelVariables}
-        self.name = f"{name}#{next(_NAMES)}"        # unique: messages are filed by it
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
-        log = _Log.get()
-        self.messages = log.messages.setdefault(self.name, [])
-        self.fmu.instantiate(callbacks=log.callbacks, loggingOn=True)
-        self.alive, self.initialised = True, False
-        self.current = None
-
-    def set(self, values: dict):
-        by_type = {}
-        for name, value in values.items():
-            by_type.setdefault(self.types[name], ([], []))
-            by_type[self.types[name]][0].append(self.vr[name])
-            by_type[self.types[name]][1].append(value)
-        for kind, (vrs, vals) in by_type.items():
-            if kind == "Real":
-                self.fmu.setReal(vrs, [float(v) for v in vals])
-            elif kind == "Integer":
-                self.fmu.setInteger(vrs, [int(v) for v in vals])
-            elif kind == "Boolean":
-                self.fmu.setBoolean(vrs, [bool(v) for v in vals])
-            else:
-                self.fmu.setString(vrs, [str(v) for v in vals])
-
-    def get(self, names) -> np.ndarray:
-        return np.array(self.fmu.getReal([self.vr[n] for n in names]))
-
-    def error(self) -> str:
-        return self.fmu.getString([self.vr["error"]])[0].decode()
-
-    def snapshot(self) -> _Snapshot:
-        snap = _Snapshot(self, self.fmu.getFMUstate())
-        self.current = snap
-        return snap
-
-    def restore(self, snap: _Snapshot):
-        """Roll back to ``snap`` unless the FMU is still exactly there."""
-        if self.current is not snap:
-            self.fmu.setFMUstate(snap.handle)
-            self.current = snap
-
-    def step(self, t, h):
-        from fmpy.fmi1 import FMICallException
-
-        self.current = None   # no snapshot describes the FMU any more
-        try:
-            self.fmu.doStep(t, h, noSetFMUStatePriorToCurrentPoint=False)
-        except FMICallException as exc:
-            raise CouplingError(f"{self.name.split('#')[0]} refused the step from t = {t:.9g} s "
-                                f"(h = {h:.3g} s): {self.said(exc)}") from None
-
-    def said(self, exc) -> str:
-        """The FMU's last message about the call that failed with ``exc``."""
-        return f"status {exc.status}: {self.messages[-1][1] if self.messages else 'no message'}"
-
-    def close(self):
-        if self.alive:
-            self.alive = False
-            self.current = None
-            try:
-                if self.initialised:      # FMI (and fmus/guard): terminate only once initialised
-                    self.fmu.terminate()
-            finally:
-                self.fmu.freeInstance()
-                _Log.get().messages.pop(self.name, None)
 
 
 @dataclass
@@ -208,81 +74,6 @@ def modal_slots(n_modes: int) -> int:
     """Modal output slots of the bridge FMU a co-simulation with ``n_modes`` modes uses: one
     build serves every mode count up to MODAL_SLOTS (sweeps reuse it)."""
     return max(MODAL_SLOTS, n_modes)
-
-
-def ensure_fmus(axles: int, out=None, modal: int = MODAL_SLOTS) -> dict:
-    """Paths of the bridge (``axles`` axles, ``modal`` modal output slots) and vehicle FMUs,
-    built if needed."""
-    import importlib.util
-
-    script = BUILD_DIR.parent / "build_fmus.py"
-    if not script.exists():
-        raise RuntimeError("co-simulation needs the source checkout (build_fmus.py and fmus/): "
-                           "install the project with 'pip install -e .'")
-    spec = importlib.util.spec_from_file_location("build_fmus", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    out = Path(out) if out is not None else BUILD_DIR / "fmus" / f"axles{axles}-modal{modal}"
-    with _build_lock():
-        return module.build(out, axles=axles, modal=modal)
-
-
-@contextlib.contextmanager
-def _build_lock():
-    """An exclusive file lock while FMUs are built: processes on one machine (a sweep's
-    workers, a run beside them) would otherwise build the same FMU into one folder at once."""
-    try:
-        import fcntl
-    except ImportError:        # not POSIX: no lock
-        yield
-        return
-    BUILD_DIR.mkdir(parents=True, exist_ok=True)
-    with open(BUILD_DIR / ".fmu-build.lock", "a") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-
-
-def bridge_parameters(scenario) -> dict:
-    """The bridge FMU's parameters for a Scenario (the same physics as the monolithic solver)."""
-    beam = scenario.beam
-    join = lambda values: " ".join(repr(float(v)) for v in values)  # noqa: E731
-    p = dict(spans=join(beam.spans), EI=join(beam.EI), rhoA=join(beam.rhoA), left_end=beam.left,
-             right_end=beam.right, n_modes=scenario.n_modes, damping=float(scenario.damping),
-             integrator=scenario.integrator, theta=float(scenario.theta), substeps=1)
-    mids = beam.midspans                    # the bridge FMU's own first monitors
-    extra = [m for m in scenario.monitors if not np.any(np.isclose(m, mids, rtol=0, atol=1e-12))]
-    if extra:
-        p["monitor_positions"] = join(extra)
-    rough = scenario.roughness.describe() if hasattr(scenario.roughness, "describe") else {"kind": "custom"}
-    kind = rough.get("kind")
-    if kind in ("none", "smooth"):
-        p["roughness"] = "none"
-    elif kind == "harmonic":
-        p.update(roughness="harmonic", rough_depth=rough["depth"], rough_wavelength=rough["wavelength"])
-    elif kind == "iso8608":
-        if rough.get("Gd0") not in (None, ):
-            raise ParameterError("roughness.Gd0", rough["Gd0"], "a custom Gd0 is not available through the bridge FMU")
-        p.update(roughness="iso8608", rough_class=rough["road_class"], rough_seed=rough["seed"],
-                 rough_n_min=rough["n_min"], rough_n_max=rough["n_max"], rough_n_waves=rough["n_waves"])
-    elif kind == "profile" and rough.get("path"):
-        p.update(roughness="profile", rough_profile=rough["path"],
-                 rough_smoothing=-1.0 if rough.get("smoothing") is None else rough["smoothing"])
-    else:
-        raise ParameterError("roughness", rough, "this roughness cannot be passed to the bridge FMU")
-    return p
-
-
-def vehicle_parameters(scenario, vehicle) -> dict:
-    p = dict(M1=vehicle.M1, M2=vehicle.M2, k=vehicle.k, c=vehicle.c, g=scenario.g, offset=vehicle.offset,
-             v0=scenario.speed.v0, a0=scenario.speed.a, x0=scenario.speed.x0, contact=scenario.contact,
-             integrator=scenario.integrator, theta=float(scenario.theta), substeps=1)
-    if scenario.contact == "compliant":
-        tyre = scenario.tyre
-        p.update(tyre_law=tyre.law, tyre_k=tyre.stiffness, tyre_c=tyre.damping, tyre_exponent=tyre.exponent)
-    return p
 
 
 def check_cosim_scenario(scenario, scheme, allow_unstable):
@@ -323,11 +114,11 @@ class CosimSystem:
         self._dirs = [extract(str(paths["VbiBridge"])), extract(str(paths["VbiVehicle"]))]
         self._fmus = []
         try:
-            self.b = _Instance(str(paths["VbiBridge"]), self._dirs[0], "bridge")
+            self.b = Instance(str(paths["VbiBridge"]), self._dirs[0], "bridge")
             self._fmus.append(self.b)
             self.v = []
             for s in range(N):
-                inst = _Instance(str(paths["VbiVehicle"]), self._dirs[1], f"vehicle{s}")
+                inst = Instance(str(paths["VbiVehicle"]), self._dirs[1], f"vehicle{s}")
                 self._fmus.append(inst)
                 self.v.append(inst)
             self._initialize(scenario)
@@ -612,7 +403,7 @@ class CosimSystem:
 def solve_cosim(scenario, *, scheme="implicit", acceleration="iqn-ils", tol=1e-10, max_iter=50,
                 allow_unstable=False, fmu_dir=None, progress=None):
     """Simulate ``scenario`` through the FMUs; the Result carries ``coupling`` statistics."""
-    from .monolithic import SolverError, solve
+    from .solver import SolverError, solve
 
     with CosimSystem(scenario, scheme=scheme, acceleration=acceleration, tol=tol, max_iter=max_iter,
                      allow_unstable=allow_unstable, fmu_dir=fmu_dir) as system:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .beam import Beam, free_dofs
-from .errors import ParameterError
+from ..common.errors import ParameterError
 
 __all__ = ["influence_lines", "static_response"]
 

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.special import roots_legendre
 
 from .beam import Beam, natural_frequencies
-from .errors import ParameterError
+from ..common.errors import ParameterError
 
 __all__ = ["Modes", "modal_basis", "mass_matrix", "stiffness_matrix"]
 

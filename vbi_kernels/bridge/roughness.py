@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError, check_finite, check_nonnegative, check_positive
+from ..common.errors import ParameterError, check_finite, check_nonnegative, check_positive
 
 __all__ = [
     "Smooth", "Harmonic", "ISO8608", "Profile", "make_roughness",

@@ -1,4 +1,4 @@
-"""Command line: ``vbi-cosim`` (same as ``python -m master``).
+"""Command line: ``vbi-cosim`` (same as ``python -m vbi_cosim``).
 
 Bad input ends with exit code 2 and one line naming the field and the value.
 """
@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
-import re
 import sys
 
-from master.errors import PARAMETER_ERRORS
+from vbi_kernels.common.errors import ParameterError
+
+from .args import Parser, UsageError, number, positive_int
 
 __all__ = ["main", "entry", "build_parser", "check_reproduction_flags", "UsageError", "positive_int",
            "REPRODUCTION_OUT"]
@@ -24,46 +24,10 @@ REPRODUCTION_OUT = {"cosim": "results", "monolithic": "results-monolithic"}
 REPRODUCTION_FLAGS = {"out": "--out", "workers": "--workers", "repro_solver": "--solver", "quick": "--quick"}
 
 
-class UsageError(Exception):
-    """A command-line mistake; printed as one line, exit code 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        # argparse takes '-1e3' or '-inf' for an option (its negative numbers are '-1', '-.5'):
-        # they are values here, so '--spans 10 -1e3' names --spans, not an unknown '-1e3'
-        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$", re.I)
-
-    def error(self, message):
-        raise UsageError(message)
-
-
-def positive_int(text):
-    """argparse type: a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
-
-
-def _number(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     from master.scenario import PRESETS, RECONTACT
 
-    parser = _Parser(prog="vbi-cosim", description="Vehicle-bridge interaction with separation and impact "
+    parser = Parser(prog="vbi-cosim", description="Vehicle-bridge interaction with separation and impact "
                      "(Cheng, Au, Cheung & Zheng 1999).  Without a COMMAND: the paper's numerical example "
                      "(Figs. 5-16) into results/, or results-monolithic/ with --solver monolithic; the options "
                      "below are its own (a COMMAND's options go after it).")
@@ -76,15 +40,15 @@ def build_parser() -> argparse.ArgumentParser:
                         help="the reproduction's solver: cosim (through the FMUs, default) or monolithic")
     parser.add_argument("--quick", action="store_true", default=None,
                         help="reproduction on a coarse alpha grid (a smoke test, not the paper's figures)")
-    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND",
+    sub = parser.add_subparsers(dest="command", parser_class=Parser, metavar="COMMAND",
                                 help="modes, run, plot or sweep (none: the reproduction, options above)")
 
     modes = sub.add_parser("modes", help="natural frequencies of a continuous beam (dynamic stiffness method)")
-    modes.add_argument("--spans", type=_number, nargs="+", required=True, metavar="L", help="span lengths (m)")
+    modes.add_argument("--spans", type=number, nargs="+", required=True, metavar="L", help="span lengths (m)")
     modes.add_argument("--ends", choices=("pinned", "clamped", "free"), nargs="+", default=["pinned"],
                        help="outer end condition, one for both ends or left and right (default pinned)")
-    modes.add_argument("--EI", type=_number, nargs="+", default=[1.0], help="flexural rigidity (N m^2), one or per span")
-    modes.add_argument("--rhoA", type=_number, nargs="+", default=[1.0], help="mass per length (kg/m), one or per span")
+    modes.add_argument("--EI", type=number, nargs="+", default=[1.0], help="flexural rigidity (N m^2), one or per span")
+    modes.add_argument("--rhoA", type=number, nargs="+", default=[1.0], help="mass per length (kg/m), one or per span")
     modes.add_argument("-n", type=positive_int, default=6, help="number of frequencies (default 6)")
     modes.add_argument("--json", action="store_true", help="print JSON")
 
@@ -93,25 +57,25 @@ def build_parser() -> argparse.ArgumentParser:
                      help="scenario file (see examples/ and master/scenario_file.py); flags given here "
                      "override its [solver] settings")
     run.add_argument("--preset", choices=PRESETS, default=None, help="a preset (default paper-rough)")
-    run.add_argument("--alpha", type=_number, default=None, help="speed ratio v pi/(omega_1 l) (default 0.5)")
+    run.add_argument("--alpha", type=number, default=None, help="speed ratio v pi/(omega_1 l) (default 0.5)")
     run.add_argument("--recontact", choices=RECONTACT, default=None, help="re-contact treatment (default impact)")
     run.add_argument("--modes", type=positive_int, default=None, help="bridge modes (default 8)")
     run.add_argument("--steps", type=positive_int, default=None, help="time steps over the crossing (default 200)")
     run.add_argument("--integrator", choices=("wilson", "newmark"), default=None,
                      help="time integration: wilson (Wilson-theta, theta from --theta, default) or newmark "
                      "(average acceleration)")
-    run.add_argument("--theta", type=_number, default=None, help="Wilson's theta (default 1.4)")
-    run.add_argument("--kappa", type=_number, default=None, help="vehicle/bridge mass ratio (default 0.5)")
-    run.add_argument("--free-time", type=_number, default=None, help="free vibration after the exit (s)")
+    run.add_argument("--theta", type=number, default=None, help="Wilson's theta (default 1.4)")
+    run.add_argument("--kappa", type=number, default=None, help="vehicle/bridge mass ratio (default 0.5)")
+    run.add_argument("--free-time", type=number, default=None, help="free vibration after the exit (s)")
     run.add_argument("--solver", choices=SOLVERS, default=None,
                      help="cosim (the FMUs through the master, default) or monolithic (the direct solver)")
-    run.add_argument("--macro-step", type=_number, default=None, metavar="S",
+    run.add_argument("--macro-step", type=number, default=None, metavar="S",
                      help="macro (time) step in seconds, instead of --steps (rounded down to fit the crossing)")
     run.add_argument("--scheme", choices=("implicit", "gauss-seidel", "jacobi"), default=None,
                      help="co-simulation coupling (default implicit; explicit ones need compliant contact)")
     run.add_argument("--acceleration", choices=("iqn-ils", "aitken"), default=None,
                      help="implicit coupling's fixed-point acceleration (default iqn-ils)")
-    run.add_argument("--coupling-tol", type=_number, default=None, metavar="TOL",
+    run.add_argument("--coupling-tol", type=number, default=None, metavar="TOL",
                      help="implicit coupling tolerance on the contact forces, relative to the axle load "
                      "(default 1e-10)")
     run.add_argument("--csv", default=None, metavar="PATH", help="write the histories as CSV")
@@ -121,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("result_dir", metavar="RESULT_DIR", help="folder with summary.json and the fig*.csv files")
     plot.add_argument("--dest", default=None, metavar="DIR", help="write the figures here (default RESULT_DIR)")
 
-    from master.sweep import add_sweep_parser
+    from vbi_cosim.sweep import add_sweep_parser
     add_sweep_parser(sub)
     return parser
 
@@ -129,8 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_modes(args):
     import numpy as np
 
-    from vbi_bridge.beam import Beam
-    from vbi_bridge.beam import natural_frequencies
+    from vbi_kernels.bridge.beam import Beam
+    from vbi_kernels.bridge.beam import natural_frequencies
 
     n_s = len(args.spans)
     if len(args.ends) > 2:
@@ -155,9 +119,9 @@ def cmd_modes(args):
 
 
 def cmd_run(args):
-    from master.monolithic import SolverError
+    from master.solver import SolverError
     from master.scenario import preset, steps_for_macro_step
-    from master.scenario_file import SOLVER_DEFAULTS, load_scenario, solve_scenario
+    from vbi_cosim.scenario_file import SOLVER_DEFAULTS, load_scenario, solve_scenario
 
     kw = {k: v for k, v in dict(alpha=args.alpha, kappa=args.kappa).items() if v is not None}
     solver_kw = {k: v for k, v in dict(recontact=args.recontact, n_modes=args.modes, steps=args.steps,
@@ -209,7 +173,7 @@ def cmd_run(args):
 
 
 def cmd_reproduce(args):
-    from master.reproduce import print_table, reproduce
+    from vbi_cosim.reproduce import print_table, reproduce
 
     solver = args.repro_solver or "cosim"
     out = args.out or REPRODUCTION_OUT[solver]
@@ -246,7 +210,7 @@ def check_reproduction_flags(args):
 
 
 def cmd_plot(args):
-    from master.figures import draw_all, read_results
+    from vbi_cosim.figures import draw_all, read_results
 
     files = draw_all(args.dest or args.result_dir, read_results(args.result_dir))
     for path in files:
@@ -272,9 +236,9 @@ def main(argv=None) -> int:
             return cmd_reproduce(args)
         check_reproduction_flags(args)
         if args.command == "sweep":
-            from master.sweep import cmd_sweep
+            from vbi_cosim.sweep import cmd_sweep
             return cmd_sweep(args)
         return {"modes": cmd_modes, "run": cmd_run, "plot": cmd_plot}[args.command](args)
-    except (UsageError, *PARAMETER_ERRORS) as exc:
+    except (UsageError, ParameterError) as exc:
         print(f"vbi-cosim: error: {exc}", file=sys.stderr)
         return 2

@@ -38,8 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError, check_nonnegative, check_positive
-from .vehicle import GRAVITY, free_matrices, step_free
+from ..common.errors import ParameterError, check_nonnegative, check_positive
+from .model import GRAVITY, free_matrices, step_free
 
 __all__ = ["TYRE_LAWS", "Tyre", "tyre_force", "step_compliant", "step_compliant_ends"]
 

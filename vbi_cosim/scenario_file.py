@@ -77,16 +77,16 @@ import math
 import sys
 from pathlib import Path
 
-from vbi_bridge.beam import END_CONDITIONS, Beam
-from vbi_bridge.errors import ParameterError
-from vbi_bridge.roughness import ISO8608_GD0, make_roughness
-from vbi_vehicle.kinematics import SpeedLaw
-from vbi_vehicle.tyre import TYRE_LAWS, Tyre
-from vbi_vehicle.vehicle import GRAVITY, Vehicle
+from vbi_kernels.bridge.beam import END_CONDITIONS, Beam
+from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.bridge.roughness import ISO8608_GD0, make_roughness
+from vbi_kernels.vehicle.kinematics import SpeedLaw
+from vbi_kernels.vehicle.tyre import TYRE_LAWS, Tyre
+from vbi_kernels.vehicle.model import GRAVITY, Vehicle
 
-from .errors import PARAMETER_ERRORS
-from .impact import ImpactSettings
-from .scenario import CONTACT_MODELS, RECONTACT, Scenario, fundamental_frequency, speed_from_alpha, steps_for_macro_step
+
+from master.impact import ImpactSettings
+from master.scenario import CONTACT_MODELS, RECONTACT, Scenario, fundamental_frequency, speed_from_alpha, steps_for_macro_step
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -221,7 +221,7 @@ def _renamed(path_of, fn, *args, **kw):
     """Call a constructor; re-raise its ParameterError under the file's key path."""
     try:
         return fn(*args, **kw)
-    except PARAMETER_ERRORS as exc:
+    except ParameterError as exc:
         raise ParameterError(path_of(exc.field), exc.value, exc.reason) from None
 
 
@@ -500,11 +500,11 @@ def _scenario_key(field):
 
 
 def solve_scenario(scenario, options, **kw):
-    """Simulate with the solver the options name (master.cosim.solve_cosim or master.monolithic.solve)."""
+    """Simulate with the solver the options name (master.fmu_system.solve_cosim or master.solver.solve)."""
     if options.get("solver", "cosim") == "cosim":
-        from .cosim import solve_cosim
+        from master.fmu_system import solve_cosim
         return solve_cosim(scenario, scheme=options.get("scheme", "implicit"),
                            acceleration=options.get("acceleration", "iqn-ils"),
                            tol=options.get("coupling_tol", 1e-10), **kw)
-    from .monolithic import solve
+    from master.solver import solve
     return solve(scenario, **kw)

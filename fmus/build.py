@@ -1,0 +1,275 @@
+"""Build the bridge and vehicle FMUs (FMI 2.0 co-simulation, pythonfmu) and validate them.
+
+    python build_fmus.py [--out DIR] [--axles N] [--monitors K] [--modal M] [--only NAME] [--force]
+
+Each FMU ships its slave script, the slave support (``support.py``) and the kernel
+subpackages it needs, all inside one package whose name is unique to the build
+(``vbi_fmu_<hash>``): pythonfmu imports a slave's modules by name once per process, so two
+builds, or a host that imported the project's own ``vbi_kernels``, never share a module.
+The FMI front ``guard/fmi2_guard.c`` is compiled in front of pythonfmu's library.  Every
+FMU declares canGetAndSetFMUstate and canSerializeFMUstate and must pass fmpy's validation
+with no problem.  A build is skipped when the sources, the options and the pythonfmu
+version are unchanged (content hash), so tests and the CLI can call ``build()`` cheaply.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+KERNELS = ROOT / "vbi_kernels"
+SUPPORT = HERE / "support.py"
+GUARD = HERE / "guard" / "fmi2_guard.c"   # the FMI front put before pythonfmu's library
+#: The checkout's build folder: the FMUs the co-simulation builds (fmus/axlesN-modalM) and
+#: the lock processes take while they build them.
+BUILD_DIR = ROOT / "build"
+DEFAULT_OUT = BUILD_DIR / "fmus"
+MODAL_SLOTS = 50   # modal output slots q_j, qd_j of a bridge FMU, unless asked for more
+
+
+@dataclass(frozen=True)
+class Fmu:
+    """One FMU: its slave script and the kernel subpackages (of vbi_kernels) it bundles."""
+
+    script: Path
+    kernels: tuple
+
+
+FMUS = {  # model identifier: what it is built from
+    "VbiBridge": Fmu(HERE / "bridge" / "vbi_bridge_fmu.py", ("common", "bridge")),
+    "VbiVehicle": Fmu(HERE / "vehicle" / "vbi_vehicle_fmu.py", ("common", "vehicle")),
+}
+#: The slave scripts import these; the shipped copy imports the build's own package instead.
+_IMPORTS = re.compile(r"\b(vbi_kernels|fmus\.support)\b")
+
+
+class BuildError(RuntimeError):
+    """An FMU could not be built or failed validation."""
+
+
+def _sources(fmu: Fmu, kernels: Path):
+    files = [Path(__file__).resolve(), GUARD, SUPPORT, fmu.script]   # the builder too: it decides what ships
+    files += [kernels / "__init__.py"]
+    for part in fmu.kernels:
+        files += sorted(p for p in (kernels / part).rglob("*.py") if "__pycache__" not in p.parts)
+    return files
+
+
+def _digest(name, fmu: Fmu, newargs, kernels: Path) -> str:
+    import pythonfmu
+    h = hashlib.sha256()
+    h.update(json.dumps([name, newargs, pythonfmu.__version__, sys.version_info[:2]]).encode())
+    for f in _sources(fmu, kernels):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _stage(fmu: Fmu, kernels: Path, tmp: Path, package: str, module: str) -> Path:
+    """The build's package (kernels + slave support) and the slave script importing it, in tmp."""
+    root = tmp / package
+    root.mkdir()
+    (root / "__init__.py").write_text(f'"""vbi-cosim kernels and slave support of one FMU build ({package})."""\n')
+    shutil.copy2(SUPPORT, root / "support.py")
+    (root / "kernels").mkdir()
+    shutil.copy2(kernels / "__init__.py", root / "kernels" / "__init__.py")
+    for part in fmu.kernels:
+        shutil.copytree(kernels / part, root / "kernels" / part, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    text = fmu.script.read_text()
+    names = {"vbi_kernels": f"{package}.kernels", "fmus.support": f"{package}.support"}
+    script = tmp / f"{module}.py"
+    script.write_text(_IMPORTS.sub(lambda m: names[m.group(1)], text))
+    return script
+
+
+def build_one(name: str, out: Path, newargs: dict, force: bool = False, *, kernels: Path = KERNELS) -> Path:
+    """Build (or reuse) one FMU; returns its path.  ``kernels``: the kernel package to bundle
+    (another copy of vbi_kernels, for tests)."""
+    from fmpy.validation import validate_fmu
+    from pythonfmu.builder import FmuBuilder
+
+    fmu_def = FMUS[name]
+    kernels = Path(kernels)
+    out.mkdir(parents=True, exist_ok=True)
+    fmu = out / f"{name}.fmu"
+    stamp = out / f".{name}.sha256"
+    digest = _digest(name, fmu_def, newargs, kernels)
+    if not force and fmu.exists() and stamp.exists() and stamp.read_text() == digest:
+        return fmu
+    # Names unique to the content and options: the wrapper imports the slave and its package
+    # by name, and once a module of that name is loaded in a process every later FMU with
+    # the same name runs that first one (measured: a 3-axle bridge FMU loaded after a
+    # 1-axle one ran the 1-axle script).
+    module, package = f"{fmu_def.script.stem}_{digest[:12]}", f"vbi_fmu_{digest[:12]}"
+    with tempfile.TemporaryDirectory() as tmp:
+        staged_script = _stage(fmu_def, kernels, Path(tmp), package, module)
+        sys.path.insert(0, tmp)             # the builder imports the script
+        _forget(module, package)            # an FMU of the same content, hosted in this process,
+        try:                                # imported its own copy under these names
+            built = FmuBuilder.build_FMU(staged_script, dest=out, project_files=[Path(tmp) / package],
+                                         newargs=newargs or None,
+                                         canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        finally:
+            while tmp in sys.path:          # the builder adds the script's folder once more
+                sys.path.remove(tmp)
+            _forget(module, package)        # else an FMU instantiated later re-runs the deleted copy
+    guard(Path(built))
+    problems = validate_fmu(str(built))
+    if problems:
+        raise BuildError(f"{name}: fmpy validation found {len(problems)} problem(s):\n  " + "\n  ".join(problems))
+    stamp.write_text(digest)
+    return Path(built)
+
+
+def _forget(module: str, package: str) -> None:
+    for key in [k for k in sys.modules if k == module or k == package or k.startswith(package + ".")]:
+        del sys.modules[key]
+
+
+_TYPES = {"Real": "GV_REAL", "Integer": "GV_INTEGER", "Enumeration": "GV_INTEGER", "Boolean": "GV_BOOLEAN",
+          "String": "GV_STRING"}
+
+
+def _guard_config(md, impl: str) -> str:
+    """guard_config.h: the variable table of fmi2_guard.c, indexed by value reference."""
+    by_vr = {v.valueReference: v for v in md.modelVariables}
+    rows = []
+    for vr in range(max(by_vr) + 1 if by_vr else 0):
+        v = by_vr.get(vr)
+        if v is None:
+            rows.append("    {0, 0, \"\"},")
+            continue
+        settable = v.causality == "input" or (v.causality == "parameter" and v.variability == "tunable")
+        flags = ("GV_SET_INIT | GV_SET_RUN" if settable else
+                 "GV_SET_INIT" if v.causality == "parameter" else "0")
+        rows.append(f"    {{{_TYPES[v.type]}, {flags}, {json.dumps(v.name)}}},")
+    error = next((v.valueReference for v in md.modelVariables if v.name == "error" and v.type == "String"), -1)
+    return "\n".join([f"/* written by build_fmus.py from {md.modelName}'s modelDescription.xml */",
+                      f"#define GUARD_IMPL {json.dumps(impl)}", f"#define GUARD_ERROR_VR {error}",
+                      f"#define GUARD_N_VR {len(rows)}", "static const GuardVar GUARD_VARS[] = {", *rows, "};", ""])
+
+
+def guard(fmu: Path) -> None:
+    """Put fmi2_guard (guard/README.md) in front of pythonfmu's library for this platform:
+    it becomes binaries/<platform>/<id>.so and loads pythonfmu's, renamed <id>.pythonfmu.so."""
+    import fmpy
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu))
+    ident = md.coSimulation.modelIdentifier
+    folder = f"binaries/{fmpy.platform}/"
+    lib, impl = f"{ident}{fmpy.sharedLibraryExtension}", f"{ident}.pythonfmu{fmpy.sharedLibraryExtension}"
+    if fmpy.system == "windows":
+        raise BuildError("fmi2_guard is built with a Unix C compiler: build the FMUs on Linux or macOS")
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if not cc:
+        raise BuildError("a C compiler is needed for the FMUs' FMI front (fmus/guard): install gcc or set CC")
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / "guard_config.h").write_text(_guard_config(md, impl))
+        shim = Path(tmp) / lib
+        headers = Path(fmpy.__file__).parent / "c-code"   # the standard's fmi2 headers, shipped by fmpy
+        cmd = [cc, "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror",
+               f"-I{tmp}", f"-I{headers}", "-o", str(shim), str(GUARD), "-ldl", "-lpthread"]
+        if fmpy.system == "linux":
+            cmd.insert(-3, "-Wl,-Bsymbolic")
+        try:
+            done = subprocess.run(cmd, capture_output=True, text=True)
+        except OSError as exc:
+            raise BuildError(f"cannot run the C compiler {cc!r} (CC): {exc}") from None
+        if done.returncode != 0:
+            raise BuildError(f"compiling {GUARD.name} failed ({' '.join(cmd)}):\n{done.stderr[-3000:]}")
+        staged = Path(tmp) / fmu.name
+        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as dst:
+            if folder + lib not in src.namelist():
+                raise BuildError(f"{fmu.name}: pythonfmu shipped no {folder}{lib}")
+            for item in src.infolist():
+                data = src.read(item)
+                if item.filename == folder + lib:
+                    item.filename = folder + impl
+                dst.writestr(item, data)
+            entry = zipfile.ZipInfo(folder + lib, date_time=src.getinfo(folder + lib).date_time)
+            entry.external_attr = 0o755 << 16
+            dst.writestr(entry, shim.read_bytes(), zipfile.ZIP_DEFLATED)
+        shutil.move(staged, fmu)
+
+
+def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, monitors: int = 8, modal: int = MODAL_SLOTS,
+          names=None, kernels: Path = KERNELS) -> dict:
+    """Build the FMUs into ``out``; returns {model identifier: path}.
+
+    ``axles``, ``monitors`` and ``modal`` fix the bridge's number of per-axle variable
+    groups, of monitor output slots and of modal output slots (q_j, qd_j); they become the
+    ``__init__`` defaults of the shipped slave.
+    ``names`` limits the build to some model identifiers (default: all of ``FMUS``).
+    An FMU file is always named ``<model identifier>.fmu``: build different axle counts
+    into different folders.
+    """
+    for field, value, low in (("axles", axles, 1), ("monitors", monitors, 0), ("modal", modal, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise BuildError(f"{field} = {value!r}: must be a whole number >= {low}")
+    names = tuple(FMUS) if names is None else tuple(names)
+    unknown = [n for n in names if n not in FMUS]
+    if unknown:
+        raise BuildError(f"unknown FMU(s) {unknown}: choose from {list(FMUS)}")
+    newargs = {"VbiBridge": {"axles": axles, "monitors": monitors, "modal": modal}, "VbiVehicle": {}}
+    out = Path(out)
+    return {name: build_one(name, out, newargs[name], force, kernels=kernels) for name in names}
+
+
+def ensure_fmus(axles: int, out=None, modal: int = MODAL_SLOTS) -> dict:
+    """Paths of the bridge (``axles`` axles, ``modal`` modal output slots) and vehicle FMUs
+    in ``out`` (default build/fmus/axlesN-modalM), built if needed."""
+    out = Path(out) if out is not None else DEFAULT_OUT / f"axles{axles}-modal{modal}"
+    with build_lock():
+        return build(out, axles=axles, modal=modal)
+
+
+@contextlib.contextmanager
+def build_lock():
+    """An exclusive file lock while FMUs are built: processes on one machine (a sweep's
+    workers, a run beside them) would otherwise build the same FMU into one folder at once."""
+    try:
+        import fcntl
+    except ImportError:        # not POSIX: no lock
+        yield
+        return
+    BUILD_DIR.mkdir(parents=True, exist_ok=True)
+    with open(BUILD_DIR / ".fmu-build.lock", "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default build/fmus)")
+    parser.add_argument("--axles", type=int, default=1, help="axles (vehicles) the bridge FMU takes (default 1)")
+    parser.add_argument("--monitors", type=int, default=8, help="monitor output slots of the bridge FMU (default 8)")
+    parser.add_argument("--modal", type=int, default=MODAL_SLOTS,
+                        help=f"modal output slots q_j, qd_j of the bridge FMU (default {MODAL_SLOTS})")
+    parser.add_argument("--only", choices=sorted(FMUS), action="append", help="build only this FMU (repeatable)")
+    parser.add_argument("--force", action="store_true", help="rebuild even if unchanged")
+    args = parser.parse_args(argv)
+    try:
+        paths = build(args.out, args.axles, args.force, monitors=args.monitors, modal=args.modal, names=args.only)
+    except BuildError as exc:
+        print(f"build_fmus: error: {exc}", file=sys.stderr)
+        return 1
+    for name, path in paths.items():
+        print(f"{name}: {path}  (validated)")
+    return 0
+
+

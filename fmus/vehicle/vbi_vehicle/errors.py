@@ -1,1 +1,0 @@
-../../bridge/vbi_bridge/errors.py

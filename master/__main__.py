@@ -1,3 +1,0 @@
-from master.cli import entry
-
-entry()

@@ -1,0 +1,144 @@
+"""One FMU instance through fmpy's low-level FMI 2.0 API: variables by name, snapshots
+(fmi2Get/Set/FreeFMUstate) freed with their last reference, the FMU's messages filed per
+instance.  The co-simulation system (fmu_system.py) drives its FMUs only through this."""
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+__all__ = ["Instance", "Snapshot", "StepRefused"]
+
+
+class StepRefused(RuntimeError):
+    """An FMU refused a doStep (its last message in the text)."""
+
+
+class Snapshot:
+    """An FMU state handle, freed when the last reference goes."""
+
+    __slots__ = ("owner", "handle")
+
+    def __init__(self, owner, handle):
+        self.owner, self.handle = owner, handle
+
+    def __del__(self):
+        owner = self.owner
+        if owner is not None and owner.alive:
+            try:
+                owner.fmu.freeFMUstate(self.handle)
+            except Exception:   # noqa: BLE001 - a finaliser must not raise
+                pass
+
+
+class _Log:
+    """The master's FMU logger: created once, never freed (the FMUs keep its pointer), files
+    each message under its instance name.  It does not go through fmpy's logger proxy, which
+    holds one process-wide callback (the last registered) and would steal or lose other
+    hosts' messages in the same process; the slaves send '%' as '%%', so the message is the
+    text itself once '%%' is folded back."""
+
+    _instance = None
+
+    def __init__(self):
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        self.messages = {}
+        self._logger = fmi2CallbackLoggerTYPE(self._log)
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = self._logger
+        libc = ctypes.CDLL(None)
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
+
+    def _log(self, component, instance, status, category, message):
+        name = instance.decode(errors="replace") if instance else ""
+        text = message.decode(errors="replace").replace("%%", "%") if message else ""
+        self.messages.setdefault(name, []).append((status, text))
+
+    @classmethod
+    def get(cls):
+        if cls._instance is None:
+            cls._instance = cls()
+        return cls._instance
+
+
+_NAMES = iter(range(1, 1 << 62))
+
+
+class Instance:
+    """One FMU instance through fmpy's low-level API, variables addressed by name."""
+
+    def __init__(self, path, unzipdir, name):
+        from fmpy import read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        md = read_model_description(path)
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.types = {v.name: v.type for v in md.modelVariables}
+        self.name = f"{name}#{next(_NAMES)}"        # unique: messages are filed by it
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        log = _Log.get()
+        self.messages = log.messages.setdefault(self.name, [])
+        self.fmu.instantiate(callbacks=log.callbacks, loggingOn=True)
+        self.alive, self.initialised = True, False
+        self.current = None
+
+    def set(self, values: dict):
+        by_type = {}
+        for name, value in values.items():
+            by_type.setdefault(self.types[name], ([], []))
+            by_type[self.types[name]][0].append(self.vr[name])
+            by_type[self.types[name]][1].append(value)
+        for kind, (vrs, vals) in by_type.items():
+            if kind == "Real":
+                self.fmu.setReal(vrs, [float(v) for v in vals])
+            elif kind == "Integer":
+                self.fmu.setInteger(vrs, [int(v) for v in vals])
+            elif kind == "Boolean":
+                self.fmu.setBoolean(vrs, [bool(v) for v in vals])
+            else:
+                self.fmu.setString(vrs, [str(v) for v in vals])
+
+    def get(self, names) -> np.ndarray:
+        return np.array(self.fmu.getReal([self.vr[n] for n in names]))
+
+    def error(self) -> str:
+        return self.fmu.getString([self.vr["error"]])[0].decode()
+
+    def snapshot(self) -> Snapshot:
+        snap = Snapshot(self, self.fmu.getFMUstate())
+        self.current = snap
+        return snap
+
+    def restore(self, snap: Snapshot):
+        """Roll back to ``snap`` unless the FMU is still exactly there."""
+        if self.current is not snap:
+            self.fmu.setFMUstate(snap.handle)
+            self.current = snap
+
+    def step(self, t, h):
+        from fmpy.fmi1 import FMICallException
+
+        self.current = None   # no snapshot describes the FMU any more
+        try:
+            self.fmu.doStep(t, h, noSetFMUStatePriorToCurrentPoint=False)
+        except FMICallException as exc:
+            raise StepRefused(f"{self.name.split('#')[0]} refused the step from t = {t:.9g} s "
+                                f"(h = {h:.3g} s): {self.said(exc)}") from None
+
+    def said(self, exc) -> str:
+        """The FMU's last message about the call that failed with ``exc``."""
+        return f"status {exc.status}: {self.messages[-1][1] if self.messages else 'no message'}"
+
+    def close(self):
+        if self.alive:
+            self.alive = False
+            self.current = None
+            try:
+                if self.initialised:      # FMI (and fmus/guard): terminate only once initialised
+                    self.fmu.terminate()
+            finally:
+                self.fmu.freeInstance()
+                _Log.get().messages.pop(self.name, None)

@@ -1,0 +1,50 @@
+"""What the co-simulation sets on the FMUs for a Scenario: the parameter values of the
+bridge and vehicle FMUs (their variables are documented in fmus/bridge/README.md and
+fmus/vehicle/README.md), the same physics as the monolithic solver."""
+from __future__ import annotations
+
+import numpy as np
+
+from vbi_kernels.common.errors import ParameterError
+
+__all__ = ["bridge_parameters", "vehicle_parameters"]
+
+
+def bridge_parameters(scenario) -> dict:
+    """The bridge FMU's parameters for a Scenario (the same physics as the monolithic solver)."""
+    beam = scenario.beam
+    join = lambda values: " ".join(repr(float(v)) for v in values)  # noqa: E731
+    p = dict(spans=join(beam.spans), EI=join(beam.EI), rhoA=join(beam.rhoA), left_end=beam.left,
+             right_end=beam.right, n_modes=scenario.n_modes, damping=float(scenario.damping),
+             integrator=scenario.integrator, theta=float(scenario.theta), substeps=1)
+    mids = beam.midspans                    # the bridge FMU's own first monitors
+    extra = [m for m in scenario.monitors if not np.any(np.isclose(m, mids, rtol=0, atol=1e-12))]
+    if extra:
+        p["monitor_positions"] = join(extra)
+    rough = scenario.roughness.describe() if hasattr(scenario.roughness, "describe") else {"kind": "custom"}
+    kind = rough.get("kind")
+    if kind in ("none", "smooth"):
+        p["roughness"] = "none"
+    elif kind == "harmonic":
+        p.update(roughness="harmonic", rough_depth=rough["depth"], rough_wavelength=rough["wavelength"])
+    elif kind == "iso8608":
+        if rough.get("Gd0") not in (None, ):
+            raise ParameterError("roughness.Gd0", rough["Gd0"], "a custom Gd0 is not available through the bridge FMU")
+        p.update(roughness="iso8608", rough_class=rough["road_class"], rough_seed=rough["seed"],
+                 rough_n_min=rough["n_min"], rough_n_max=rough["n_max"], rough_n_waves=rough["n_waves"])
+    elif kind == "profile" and rough.get("path"):
+        p.update(roughness="profile", rough_profile=rough["path"],
+                 rough_smoothing=-1.0 if rough.get("smoothing") is None else rough["smoothing"])
+    else:
+        raise ParameterError("roughness", rough, "this roughness cannot be passed to the bridge FMU")
+    return p
+
+
+def vehicle_parameters(scenario, vehicle) -> dict:
+    p = dict(M1=vehicle.M1, M2=vehicle.M2, k=vehicle.k, c=vehicle.c, g=scenario.g, offset=vehicle.offset,
+             v0=scenario.speed.v0, a0=scenario.speed.a, x0=scenario.speed.x0, contact=scenario.contact,
+             integrator=scenario.integrator, theta=float(scenario.theta), substeps=1)
+    if scenario.contact == "compliant":
+        tyre = scenario.tyre
+        p.update(tyre_law=tyre.law, tyre_k=tyre.stiffness, tyre_c=tyre.damping, tyre_exponent=tyre.exponent)
+    return p

@@ -1,0 +1,76 @@
+"""What evolves in a coupled simulation: the vehicles' contact modes and the State that
+both systems (monolithic.CoupledSystem, fmu_system.CosimSystem) advance."""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from enum import IntEnum
+
+import numpy as np
+
+__all__ = ["Mode", "AHEAD", "CONTACT", "FLIGHT", "IMPACT", "GONE", "TYRE", "State"]
+
+
+class Mode(IntEnum):
+    """What a vehicle is doing (``State.mode``, the Result's ``mode`` histories)."""
+
+    AHEAD = 0     # not yet on the bridge
+    CONTACT = 1   # rigid contact: the wheel rides the deck (p_c is an unknown)
+    FLIGHT = 2    # separated: free flight under gravity
+    IMPACT = 3    # re-contact: the matched impact pulse acts
+    GONE = 4      # past the far end
+    TYRE = 5      # compliant contact: the wheel on its tyre (separates by itself)
+
+
+AHEAD, CONTACT, FLIGHT, IMPACT, GONE, TYRE = Mode
+
+
+@dataclass(frozen=True)
+class State:
+    """Everything that evolves, at time ``t`` (s).
+
+    q, qd, qdd : (n,) modal co-ordinates and rates.
+    y1, y1d, y1dd, y2, y2d, y2dd : (N,) wheel and body motion (m, m/s, m/s^2), upward
+        from static equilibrium; a wheel in contact has y1 = u.
+    u, ud : (N,) deck surface under each wheel on the bridge and its total rate.
+    F : (N,) upward force of the deck on each wheel (N): p_c in contact, the pulse in
+        impact, 0 in flight and off the bridge.
+    mode : (N,) int, a Mode.
+    pulses : (N,) impact pulse of each wheel in the impact phase, else None.
+    """
+
+    t: float
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    y1: np.ndarray
+    y1d: np.ndarray
+    y1dd: np.ndarray
+    y2: np.ndarray
+    y2d: np.ndarray
+    y2dd: np.ndarray
+    u: np.ndarray
+    ud: np.ndarray
+    F: np.ndarray
+    mode: np.ndarray
+    pulses: tuple
+
+    def with_vehicle(self, s, **values) -> "State":
+        """A copy with entries ``s`` of the named per-vehicle arrays replaced."""
+        changes = {}
+        for name, value in values.items():
+            if name == "pulse":
+                pulses = list(self.pulses)
+                pulses[s] = value
+                changes["pulses"] = tuple(pulses)
+            else:
+                arr = getattr(self, name).copy()
+                arr[s] = value
+                changes[name] = arr
+        return replace(self, **changes)
+
+    @property
+    def gap(self) -> np.ndarray:
+        """Wheel height above the deck, y1 - u (m); 0 for wheels in rigid contact or off the
+        bridge (negative on a compressed tyre)."""
+        airborne = (self.mode == FLIGHT) | (self.mode == IMPACT) | (self.mode == TYRE)
+        return np.where(airborne, self.y1 - self.u, 0.0)

@@ -1,0 +1,3 @@
+from vbi_cosim.cli import entry
+
+entry()

@@ -1,0 +1,1 @@
+"""What the bridge and vehicle kernels share: ParameterError and value checks, the time steppers."""
