@@ -249,11 +249,14 @@ class CosimSystem:
     def kinetic_energy(self, state):
         return self.reference.kinetic_energy(state)
 
+    def plastic_impulse(self, state, s):
+        """The plastic impulse (N s), the impact matching's starting point."""
+        return self.reference.plastic_impulse(state, s)
+
     def plastic(self, state, s):
-        """The plastic impulse (N s) for the impact matching's starting point; the plastic
-        treatment itself is not offered through the FMUs (no impulse input)."""
-        J = self.reference.plastic_impulses(state, s)[0]
-        return None, float(J[0])
+        """Not offered: the FMUs take no impulse (check_cosim_scenario refuses 'plastic')."""
+        raise ParameterError("recontact", "plastic", "not available with the co-simulation solver; "
+                             "use 'impact' (its small-dt limit) or --solver monolithic")
 
     def initial_state(self) -> CosimState:
         N, n = self.fleet.n, self.bridge.n

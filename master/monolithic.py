@@ -32,7 +32,8 @@ MAX_NEWTON, NEWTON_TOL = 50, 1e-12
 
 
 class CoupledSystem:
-    """Bridge, fleet and speed law with the step of the coupled equations."""
+    """Bridge, fleet and speed law with the step of the coupled equations: the monolithic
+    implementation of the System protocol (system.py)."""
 
     def __init__(self, bridge: ModalBridge, fleet, speed, g: float, tyre=None):
         """``tyre``: a vbi_kernels.vehicle.tyre.Tyre for compliant contact, None for rigid contact."""
@@ -65,12 +66,16 @@ class CoupledSystem:
         on = (state.mode != AHEAD) & (state.mode != GONE)
         return 0.5 * np.sum(self.bridge.modes.mass * state.qd**2) + 0.5 * np.sum(self.fleet.M1[on] * state.y1d[on]**2)
 
-    def plastic(self, state: State, s: int):
-        """The state just after a perfectly plastic impact of wheel s, and its impulse (N s)."""
+    def plastic(self, state: State, s: int) -> State:
+        """The state just after a perfectly plastic impact of wheel s."""
         J, wheels, dqd = self.plastic_impulses(state, s)
         y1d = state.y1d.copy()
         y1d[wheels] += J / self.fleet.M1[wheels]
-        return replace(state, qd=state.qd + dqd, y1d=y1d), float(J[0])
+        return replace(state, qd=state.qd + dqd, y1d=y1d)
+
+    def plastic_impulse(self, state: State, s: int) -> float:
+        """The impulse (N s) of a perfectly plastic impact of wheel s."""
+        return float(self.plastic_impulses(state, s)[0][0])
 
     # -- kinematics -------------------------------------------------------------------
     def positions(self, t) -> np.ndarray:

@@ -12,6 +12,7 @@ from dataclasses import replace
 import numpy as np
 
 from .state import CONTACT, FLIGHT, IMPACT, State
+from .system import System
 from .events import locate
 from .impact import ImpactOutcome, match_impact, recontact_criteria
 from .results import Recorder, Result
@@ -49,7 +50,7 @@ def solve(scenario, *, progress=None, system=None) -> Result:
 
 
 class _Runner:
-    def __init__(self, system: CoupledSystem, scenario):
+    def __init__(self, system: System, scenario):
         self.system, self.scenario = system, scenario
         self.t0 = float(system.t_enter.min())
         self.h = scenario.crossing_time / scenario.steps
@@ -161,8 +162,9 @@ class _Runner:
         if self.scenario.treatment(s) == "no-impact":
             self.accept(self.attach(before, s))
             return
-        kicked, J = sysm.plastic(before, s)
+        J = sysm.plastic_impulse(before, s)
         if self.scenario.treatment(s) == "plastic":
+            kicked = sysm.plastic(before, s)
             after = self.attach(kicked, s)
             record.update(impulse=J, dt=0.0, p_im=None, p_c_after=float(after.F[s]),
                           energy_loss=sysm.kinetic_energy(before) - sysm.kinetic_energy(kicked))

@@ -1,0 +1,71 @@
+"""The System protocol: what the event loop (``solver.solve``) needs from a coupled system.
+
+Two systems implement it: ``monolithic.CoupledSystem`` solves the coupled step directly,
+``fmu_system.CosimSystem`` solves the same discrete equations by iterating through the
+FMUs.  The loop never looks inside either: event detection, location (``events.locate``),
+mode switches and the impact matching are written once, over ``advance``.
+
+Units: SI throughout (s, m, N); arrays are over the vehicles (N,) unless said otherwise.
+"""
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .state import State
+
+__all__ = ["System"]
+
+
+@runtime_checkable
+class System(Protocol):
+    """A bridge, a fleet of vehicles and a speed law, advanced one step at a time."""
+
+    # -- what it is made of (read by the loop and the recorder) -------------------------
+    beam: object            # vbi_kernels.bridge.beam.Beam: spans, stiffness, length (m)
+    fleet: object           # vbi_kernels.vehicle.model.Fleet: masses, springs, offsets
+    speed: object           # vbi_kernels.vehicle.kinematics.SpeedLaw
+    weight: np.ndarray      # static axle loads (M1 + M2) g (N)
+    t_enter: np.ndarray     # time each vehicle reaches x = 0 (s)
+    t_leave: np.ndarray     # time each vehicle reaches the far end (s)
+    monitors: tuple         # monitor positions (m)
+
+    def positions(self, t) -> np.ndarray:
+        """Vehicle positions along the bridge at time t (m)."""
+
+    def kinematic_times(self) -> np.ndarray:
+        """Sorted entry and exit times of all vehicles (s): the loop steps to each."""
+
+    def initial_state(self) -> State:
+        """Everything at rest, every vehicle AHEAD."""
+
+    # -- the step and its instants ------------------------------------------------------
+    def advance(self, state: State, h: float) -> State:
+        """The state after a step of h (s) with the vehicles' modes fixed; h = 0 is an
+        instant (the limit of a vanishing step)."""
+
+    def instant(self, state: State) -> State:
+        """The state at ``state.t`` after a switch of modes (``advance(state, 0)``)."""
+
+    def enter_and_leave(self, state: State, tol: float) -> State:
+        """Vehicles reaching the bridge (within ``tol`` s) come on in static equilibrium,
+        those reaching the far end leave; ``state`` itself if nothing changed."""
+
+    # -- impacts --------------------------------------------------------------------------
+    def plastic_impulse(self, state: State, s: int) -> float:
+        """The impulse (N s) of a perfectly plastic impact of wheel s at ``state.t``: the
+        impact matching's starting point."""
+
+    def plastic(self, state: State, s: int) -> State:
+        """The state just after a perfectly plastic impact of wheel s (velocities jump)."""
+
+    # -- outputs ----------------------------------------------------------------------------
+    def monitor(self, state: State):
+        """Deflection (m) and sagging moment (N m) at the monitor points."""
+
+    def velocity_field(self, state: State, x) -> np.ndarray:
+        """Deck velocity dw/dt (m/s) at positions x (m)."""
+
+    def kinetic_energy(self, state: State) -> float:
+        """Bridge plus the wheels on or over it (J)."""
