@@ -27,6 +27,8 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from vbi_kernels.common.errors import ParameterError, check_whole
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 KERNELS = ROOT / "vbi_kernels"
@@ -216,8 +218,10 @@ def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, monitors: int
     into different folders.
     """
     for field, value, low in (("axles", axles, 1), ("monitors", monitors, 0), ("modal", modal, 0)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise BuildError(f"{field} = {value!r}: must be a whole number >= {low}")
+        try:
+            check_whole(field, value, low)
+        except ParameterError as exc:
+            raise BuildError(str(exc)) from None
     names = tuple(FMUS) if names is None else tuple(names)
     unknown = [n for n in names if n not in FMUS]
     if unknown:

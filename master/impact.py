@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from vbi_kernels.common.errors import ParameterError, check_positive
+from vbi_kernels.common.errors import ParameterError, check_positive, check_whole
 
 __all__ = ["Pulse", "ImpactSettings", "ImpactOutcome", "ImpactSolution", "compatibility", "match_impact"]
 
@@ -108,11 +108,7 @@ class ImpactSettings:
         if self.dt_min >= self.dt_max:
             raise ParameterError("impact.dt_min", self.dt_min, f"must be below impact.dt_max = {self.dt_max}")
         for name, high in (("substeps", 10_000), ("maxiter", 100_000)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ParameterError(f"impact.{name}", value, "must be a whole number >= 1")
-            if value > high:
-                raise ParameterError(f"impact.{name}", value, f"must be at most {high}")
+            check_whole(f"impact.{name}", getattr(self, name), 1, high)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ import numpy as np
 
 from vbi_kernels.bridge.beam import Beam, natural_frequencies
 from vbi_kernels.bridge.modal import ModalBridge
-from vbi_kernels.common.errors import ParameterError, check_nonnegative, check_positive
+from vbi_kernels.common.errors import ParameterError, check_nonnegative, check_positive, check_whole
 from vbi_kernels.bridge.modes import modal_basis
 from vbi_kernels.bridge.roughness import Harmonic, Smooth
 from vbi_kernels.common.steppers import make_stepper
@@ -36,14 +36,6 @@ PAPER_RHOA = 1.0e4       # kg/m
 # Upper bounds that turn a run of years (or an endless loop) into a clear error.
 MAX_STEPS = 10_000_000   # time steps of one run, crossing and free vibration each
 MAX_MODES = 10_000       # bridge modes kept
-
-
-def _whole(name, value, low=1, high=None):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ParameterError(name, value, f"must be a whole number >= {low}")
-    if high is not None and value > high:
-        raise ParameterError(name, value, f"must be at most {high}")
-    return int(value)
 
 
 def steps_for_macro_step(crossing_time: float, macro_step: float, field: str = "macro_step") -> int:
@@ -127,8 +119,8 @@ class Scenario:
         if not vehicles:
             raise ParameterError("vehicles", [], "at least one vehicle is needed")
         object.__setattr__(self, "vehicles", vehicles)
-        _whole("n_modes", self.n_modes, high=MAX_MODES)
-        _whole("steps", self.steps, high=MAX_STEPS)
+        check_whole("n_modes", self.n_modes, high=MAX_MODES)
+        check_whole("steps", self.steps, high=MAX_STEPS)
         check_nonnegative("damping", self.damping)
         check_positive("g", self.g)
         check_nonnegative("free_time", self.free_time)

@@ -4,8 +4,9 @@ a bad input this way."""
 from __future__ import annotations
 
 import math
+import operator
 
-__all__ = ["ParameterError", "check_positive", "check_nonnegative", "check_finite"]
+__all__ = ["ParameterError", "check_positive", "check_nonnegative", "check_finite", "check_whole"]
 
 
 class ParameterError(ValueError):
@@ -47,3 +48,19 @@ def check_nonnegative(field: str, value) -> float:
     if number < 0:
         raise ParameterError(field, value, "must be >= 0")
     return number
+
+
+def check_whole(field: str, value, low: int = 1, high: int | None = None) -> int:
+    """``value`` as an int, low <= value (<= high), else ParameterError; a bool, a float
+    (even 3.0) or a string is refused: a count is never rounded silently."""
+    try:
+        if isinstance(value, bool):
+            raise TypeError
+        number = operator.index(value)
+    except TypeError:
+        raise ParameterError(field, value, f"must be a whole number >= {low}") from None
+    if number < low:
+        raise ParameterError(field, value, f"must be a whole number >= {low}")
+    if high is not None and number > high:
+        raise ParameterError(field, value, f"must be at most {high}")
+    return int(number)
