@@ -16,6 +16,8 @@ from collections import deque
 
 import numpy as np
 
+from vbi_kernels.common.errors import ParameterError
+
 __all__ = ["Aitken", "IQNILS", "make_accelerator"]
 
 
@@ -103,11 +105,11 @@ class IQNILS:
         return hx + Wm @ alpha
 
 
+ACCELERATIONS = {"iqn-ils": IQNILS, "aitken": Aitken}   # the default first
+
+
 def make_accelerator(name: str):
-    """'iqn-ils' (default) or 'aitken'."""
-    if name == "iqn-ils":
-        return IQNILS()
-    if name == "aitken":
-        return Aitken()
-    from vbi_kernels.common.errors import ParameterError
-    raise ParameterError("acceleration", name, "must be 'iqn-ils' or 'aitken'")
+    """A fresh accelerator by name, one of ACCELERATIONS."""
+    if name not in ACCELERATIONS:
+        raise ParameterError("acceleration", name, f"must be one of {', '.join(ACCELERATIONS)}")
+    return ACCELERATIONS[name]()

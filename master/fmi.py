@@ -6,6 +6,10 @@ from __future__ import annotations
 import ctypes
 
 import numpy as np
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 __all__ = ["Instance", "Snapshot", "StepRefused"]
 
@@ -41,8 +45,6 @@ class _Log:
     _instance = None
 
     def __init__(self):
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
         self.messages = {}
         self._logger = fmi2CallbackLoggerTYPE(self._log)
         self.callbacks = fmi2CallbackFunctions()
@@ -70,9 +72,6 @@ class Instance:
     """One FMU instance through fmpy's low-level API, variables addressed by name."""
 
     def __init__(self, path, unzipdir, name):
-        from fmpy import read_model_description
-        from fmpy.fmi2 import FMU2Slave
-
         md = read_model_description(path)
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.types = {v.name: v.type for v in md.modelVariables}
@@ -119,8 +118,6 @@ class Instance:
             self.current = snap
 
     def step(self, t, h):
-        from fmpy.fmi1 import FMICallException
-
         self.current = None   # no snapshot describes the FMU any more
         try:
             self.fmu.doStep(t, h, noSetFMUStatePriorToCurrentPoint=False)

@@ -1,12 +1,12 @@
-"""The co-simulation system: the same discrete coupled equations, solved through the FMUs.
+"""The co-simulation system: the discrete coupled equations of monolithic.py, solved
+through the FMUs (a System, system.py).
 
-``CosimSystem`` offers what the solver loop (``monolithic._Runner``) needs from a system —
-advance, instant, enter_and_leave, monitor, ... — so event location and impact
-matching are the very routines the monolithic solver uses; here ``advance`` restores both
-FMUs from a snapshot (rollback), then iterates the wheel forces over one macro step:
+``solver.solve`` runs its event loop over this system as over the monolithic one, so event
+location and impact matching are the same routines.  Each macro step is named steps:
 
-    checkpoint -> step (bridge with F, vehicles with the deck motion) -> residual
-    p_c - F -> accelerate (IQN-ILS or Aitken) -> restore and step again ... -> accept.
+    checkpoint (restore the FMUs' snapshots) -> pass (bridge with the wheel forces F, then
+    the vehicles with the deck motion it returns) -> residual p_c - F -> accelerate
+    (IQN-ILS or Aitken) -> checkpoint and pass again ... -> accept (new snapshots).
 
 The FMUs take inputs as their values at the end of the macro step (forces and deck motion
 vary linearly over it), so the converged iteration satisfies the monolithic solver's
@@ -20,14 +20,17 @@ import sys
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from fmpy import extract
+from fmpy.fmi1 import FMICallException
 
 from fmus.build import MODAL_SLOTS, ensure_fmus
 from vbi_kernels.common.errors import ParameterError
 
 from .state import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
 from .coupling import make_accelerator
-from .fmi import Instance, StepRefused
+from .fmi import Instance
 from .fmu_parameters import bridge_parameters, vehicle_parameters
+from .solver import SolverError, solve
 
 __all__ = ["CosimSystem", "CosimState", "CouplingError", "CouplingStats", "SCHEMES", "modal_slots", "solve_cosim",
            "check_cosim_scenario"]
@@ -40,8 +43,7 @@ FMU_MODE = {AHEAD: 1, CONTACT: 1, GONE: 1, TYRE: 1, FLIGHT: 2, IMPACT: 3}
 
 
 class CouplingError(RuntimeError):
-    """The interface iteration did not converge (time and residual in the message), or an
-    FMU refused a step."""
+    """The interface iteration did not converge (time and residual in the message)."""
 
 
 @dataclass(frozen=True)
@@ -92,8 +94,6 @@ class CosimSystem:
 
     def __init__(self, scenario, *, scheme="implicit", acceleration="iqn-ils", tol=1e-10, max_iter=50,
                  allow_unstable=False, fmu_dir=None):
-        from fmpy import extract
-
         if scheme not in SCHEMES:
             raise ParameterError("scheme", scheme, f"must be one of {', '.join(SCHEMES)}")
         if not (tol > 0 and np.isfinite(tol)):
@@ -114,13 +114,13 @@ class CosimSystem:
         self._dirs = [extract(str(paths["VbiBridge"])), extract(str(paths["VbiVehicle"]))]
         self._fmus = []
         try:
-            self.b = Instance(str(paths["VbiBridge"]), self._dirs[0], "bridge")
-            self._fmus.append(self.b)
-            self.v = []
+            self._bridge_fmu = Instance(str(paths["VbiBridge"]), self._dirs[0], "bridge")
+            self._fmus.append(self._bridge_fmu)
+            self._vehicle_fmus = []
             for s in range(N):
                 inst = Instance(str(paths["VbiVehicle"]), self._dirs[1], f"vehicle{s}")
                 self._fmus.append(inst)
-                self.v.append(inst)
+                self._vehicle_fmus.append(inst)
             self._initialize(scenario)
         except Exception:
             self.close()
@@ -130,11 +130,9 @@ class CosimSystem:
 
     # -- set-up ------------------------------------------------------------------------
     def _initialize(self, scenario):
-        from fmpy.fmi1 import FMICallException
-
         t0 = float(self.t_enter.min())
-        self.b.set(bridge_parameters(scenario))
-        for s, inst in enumerate(self.v):
+        self._bridge_fmu.set(bridge_parameters(scenario))
+        for s, inst in enumerate(self._vehicle_fmus):
             inst.set(vehicle_parameters(scenario, scenario.vehicles[s]))
         # vehicles wait on a flat approach at the level of the deck's entry (w = 0 at rest),
         # in static equilibrium, as the monolithic solver puts them on at y1 = y2 = u(0)
@@ -142,10 +140,10 @@ class CosimSystem:
         for inst in self._fmus:
             inst.fmu.setupExperiment(startTime=t0)
             inst.fmu.enterInitializationMode()
-        for inst in self.v:
+        for inst in self._vehicle_fmus:
             inst.set({"u": self.u_approach, "ud": 0.0, "udd": 0.0})
         x, v, a = self.positions(t0), self.speed.speed(t0), self.speed.acceleration(t0)
-        self.b.set({**{f"x_{i + 1}": x[i] for i in range(self.fleet.n)},
+        self._bridge_fmu.set({**{f"x_{i + 1}": x[i] for i in range(self.fleet.n)},
                     **{f"v_{i + 1}": v for i in range(self.fleet.n)},
                     **{f"a_{i + 1}": a for i in range(self.fleet.n)},
                     **{f"F_{i + 1}": 0.0 for i in range(self.fleet.n)}})
@@ -286,128 +284,171 @@ class CosimSystem:
 
     # -- the macro step ------------------------------------------------------------------
     def advance(self, state: CosimState, h: float) -> CosimState:
+        """One macro step of h (s), or an instant for h = 0: checkpoint -> pass -> residual
+        -> accelerate -> pass ... -> accept.  The FMUs take inputs as their values at the end
+        of the step, so the converged iteration satisfies the monolithic solver's equations."""
         if h == 0.0:
             h = EPS_STEP * self.h_macro
-        N = self.fleet.n
-        t0, t1 = state.t, state.t + h
-        mode = state.mode
+        step = self._plan(state, h)
+        F = self._first_guess(step)
+        deck, pc = self._pass(step, F)
+        iterations, residual = 1, 0.0
+        if self.scheme == "implicit" and len(step.unknown):
+            self._new_window(step)
+            while (residual := self._residual(step, F, pc)) > self.tol:
+                if iterations >= self.max_iter:
+                    raise CouplingError(f"at t = {step.t0:.9g} s the interface did not converge in {iterations} "
+                                        f"iterations: residual {residual:.3g} (relative to the axle load or the force), "
+                                        f"tolerance {self.tol:.3g}")
+                F = self._accelerate(step, F, pc)
+                deck, pc = self._pass(step, F, rollback=True)
+                iterations += 1
+        elif len(step.unknown):      # explicit: the vehicles' forces go to the bridge next step
+            F = F.copy()
+            F[step.unknown] = pc[step.unknown]
+        self._check_blow_up(step, pc)
+        if self._is_step(h):
+            self.stats.iterations.append(iterations)
+            self.stats.residuals.append(residual)
+        return self._accept(step, F, deck)
+
+    def _plan(self, state, h) -> "_MacroStep":
+        """What stays fixed over the step: times, modes, the FMUs that step, the kinematic inputs."""
+        t0, mode = state.t, state.mode
         on = (mode != AHEAD) & (mode != GONE)
-        unknown = np.flatnonzero((mode == CONTACT) | (mode == TYRE))
-        F = np.where(mode == AHEAD, self.weight, 0.0)   # on the approach: its load on the road
+        x0 = self.positions(t0)
+        v0, a0 = float(self.speed.speed(t0)), float(self.speed.acceleration(t0))
+        kinematics = {**{f"x_{i}": x0[i - 1] for i in self._idx}, **{f"v_{i}": v0 for i in self._idx},
+                      **{f"a_{i}": a0 for i in self._idx}}
+        # vehicles off the bridge do not act on it: not stepped (one ahead rests on a flat
+        # road, so a late catch-up step is exact; one gone is left behind)
+        return _MacroStep(state=state, t0=t0, h=h, on=on, stepped=on | (mode == IMPACT),
+                          unknown=np.flatnonzero((mode == CONTACT) | (mode == TYRE)),
+                          kinematics=kinematics, fmu_mode=[FMU_MODE[int(m)] for m in mode])
+
+    def _first_guess(self, step) -> np.ndarray:
+        """Wheel forces to pass first: on the approach the load on the road, in contact the
+        last force (extrapolated at its last rate), in impact the pulse."""
+        state, h, unknown, mode = step.state, step.h, step.unknown, step.state.mode
+        F = np.where(mode == AHEAD, self.weight, 0.0)
         F[unknown] = state.F[unknown]
         if state.F_rate is not None and self._is_step(h):
             F[unknown] += state.F_rate[unknown] * h      # linear extrapolation as the first guess
         for s in np.flatnonzero(mode == IMPACT):
-            F[s] = state.pulses[s](t1)
-        x0 = self.positions(t0)
-        v0, a0 = float(self.speed.speed(t0)), float(self.speed.acceleration(t0))
-        kin = {**{f"x_{i}": x0[i - 1] for i in self._idx}, **{f"v_{i}": v0 for i in self._idx},
-               **{f"a_{i}": a0 for i in self._idx}}
-        fmu_mode = [FMU_MODE[int(m)] for m in mode]
+            F[s] = state.pulses[s](step.t1)
+        return F
 
-        # vehicles off the bridge do not act on it: not stepped (one ahead rests on a flat
-        # road, so a late catch-up step is exact; one gone is left behind)
-        stepped = on | (mode == IMPACT)
-        clocks = list(state.clocks)
+    def _checkpoint(self, step, rollback: bool):
+        """Put every FMU that steps back at the step's start (a no-op for one still there)."""
+        state, t0 = step.state, step.t0
+        if rollback:
+            self.stats.rollbacks += 1
+        self._bridge_fmu.restore(state.snapshots[0])
+        for s in np.flatnonzero(step.stepped):
+            self._vehicle_fmus[s].restore(state.snapshots[1 + s])
+            clock = state.clocks[s]
+            if clock < t0 - 1e-12 * max(1.0, t0):       # catch up on the flat approach
+                self._vehicle_fmus[s].set({"u": self.u_approach, "ud": 0.0, "udd": 0.0, "mode": 1, "P": 0.0})
+                self._vehicle_fmus[s].step(clock, t0 - clock)
 
-        def one_pass(F_in, restore):
-            if restore:
-                self.stats.rollbacks += 1
-            self.b.restore(state.snapshots[0])
-            for s in np.flatnonzero(stepped):
-                self.v[s].restore(state.snapshots[1 + s])
-                if clocks[s] < t0 - 1e-12 * max(1.0, t0):       # catch up on the flat approach
-                    self.v[s].set({"u": self.u_approach, "ud": 0.0, "udd": 0.0, "mode": 1, "P": 0.0})
-                    self.v[s].step(clocks[s], t0 - clocks[s])
-            self.b.set({**kin, **{f"F_{i}": F_in[i - 1] for i in self._idx}})
-            self.b.step(t0, h)
-            deck = self.b.get([f"{q}_{i}" for q in ("u", "ud", "udd") for i in self._idx]).reshape(3, N)
-            deck[:, ~on] = 0.0        # off the bridge: a flat, rigid road at the deck's entry level
-            deck[0, ~on] = self.u_approach
-            # Jacobi: the vehicles see the deck of the step's start, not this step's
-            seen = np.vstack([state.u, state.ud, state.udd]) * on if self.scheme == "jacobi" else deck
-            pc = np.zeros(N)
-            for s in np.flatnonzero(stepped):
-                inst = self.v[s]
-                inst.set({"u": seen[0, s], "ud": seen[1, s], "udd": seen[2, s], "mode": fmu_mode[s],
-                          "P": F_in[s] if mode[s] == IMPACT else 0.0})
-                inst.step(t0, h)
-                pc[s] = inst.get(["p_c"])[0]
-            return deck, pc
+    def _pass(self, step, F, rollback: bool = False):
+        """One pass from the checkpoint: the bridge with the forces F, then the vehicles with
+        the deck it returns; (deck motion (3, N), contact forces p_c (N,))."""
+        self._checkpoint(step, rollback)
+        state, on, N = step.state, step.on, self.fleet.n
+        self._bridge_fmu.set({**step.kinematics, **{f"F_{i}": F[i - 1] for i in self._idx}})
+        self._bridge_fmu.step(step.t0, step.h)
+        deck = self._bridge_fmu.get([f"{q}_{i}" for q in ("u", "ud", "udd") for i in self._idx]).reshape(3, N)
+        deck[:, ~on] = 0.0        # off the bridge: a flat, rigid road at the deck's entry level
+        deck[0, ~on] = self.u_approach
+        # Jacobi: the vehicles see the deck of the step's start, not this step's
+        seen = np.vstack([state.u, state.ud, state.udd]) * on if self.scheme == "jacobi" else deck
+        pc = np.zeros(N)
+        for s in np.flatnonzero(step.stepped):
+            vehicle = self._vehicle_fmus[s]
+            vehicle.set({"u": seen[0, s], "ud": seen[1, s], "udd": seen[2, s], "mode": step.fmu_mode[s],
+                         "P": F[s] if state.mode[s] == IMPACT else 0.0})
+            vehicle.step(step.t0, step.h)
+            pc[s] = vehicle.get(["p_c"])[0]
+        return deck, pc
 
-        def check(pc):   # a blow-up (an explicit scheme on rigid contact) stops here, named
-            # A converged implicit step is the monolithic step: a large force there is physical
-            # (a trial step of event location or impact matching may press a wheel hard into
-            # the deck), so only explicit schemes are held to the bound.
-            worst = float(np.max(np.abs(pc[unknown]))) if len(unknown) else 0.0
-            bound = math.inf if self.scheme == "implicit" else BLOW_UP * float(self.weight.max())
-            if not np.isfinite(worst) or worst > bound:
-                raise CouplingError(f"at t = {t0:.9g} s the contact forces diverged (|p_c| = {worst:.3g} N, "
-                                    f"{worst / self.weight.max():.3g} x the axle load) with the "
-                                    f"{self.scheme} scheme")
-            return pc
+    def _residual(self, step, F, pc) -> float:
+        """max |p_c - F| over the wheels in contact, relative to the axle load or to the force
+        where it is far larger (a wheel pressed into the deck in a trial step): below that,
+        rounding is all that is left."""
+        unknown, weight = step.unknown, float(self.weight.max())
+        scale = max(weight, float(np.max(np.abs(F[unknown]))))
+        return float(np.max(np.abs(pc[unknown] - F[unknown]))) / scale
 
-        deck, pc = one_pass(F, restore=False)
-        iterations, residual = 1, 0.0
-        if self.scheme == "implicit" and len(unknown):
-            acc = self.acceleration
-            if self._acc_key != tuple(unknown):    # other wheels on the deck: old windows do not fit
-                acc.reset()
-                self._acc_key = tuple(unknown)
-            acc.new_window()
-            weight = float(self.weight.max())
-            while True:
-                # relative to the axle load, or to the force where it is far larger (a wheel
-                # pressed into the deck in a trial step): below that, rounding is all that is left
-                scale = max(weight, float(np.max(np.abs(F[unknown]))))
-                residual = float(np.max(np.abs(pc[unknown] - F[unknown]))) / scale
-                if residual <= self.tol:
-                    break
-                if iterations >= self.max_iter:
-                    raise CouplingError(f"at t = {t0:.9g} s the interface did not converge in {iterations} "
-                                        f"iterations: residual {residual:.3g} (relative to the axle load or the force), "
-                                        f"tolerance {self.tol:.3g}")
-                F = F.copy()
-                F[unknown] = acc.next(F[unknown], pc[unknown])
-                deck, pc = one_pass(F, restore=True)
-                iterations += 1
-        elif len(unknown):
-            F = F.copy()
-            F[unknown] = pc[unknown]
-        check(pc)
-        if self._is_step(h):
-            self.stats.iterations.append(iterations)
-            self.stats.residuals.append(residual)
-        return self._read(state, t1, F, deck, mode, stepped)
+    def _new_window(self, step):
+        """A new macro step for the accelerator; other wheels on the deck: old windows do not fit."""
+        if self._acc_key != tuple(step.unknown):
+            self.acceleration.reset()
+            self._acc_key = tuple(step.unknown)
+        self.acceleration.new_window()
 
-    def _read(self, state, t1, F, deck, mode, stepped):
-        """The accepted step: snapshots and outputs (vehicles not stepped keep theirs)."""
-        snaps = [self.b.snapshot()] + list(state.snapshots[1:])
+    def _accelerate(self, step, F, pc) -> np.ndarray:
+        """The next forces to pass, from the accelerator (IQN-ILS or Aitken)."""
+        F = F.copy()
+        F[step.unknown] = self.acceleration.next(F[step.unknown], pc[step.unknown])
+        return F
+
+    def _check_blow_up(self, step, pc):
+        """A blow-up (an explicit scheme on rigid contact) stops here, named.  A converged
+        implicit step is the monolithic step: a large force there is physical (a trial step of
+        event location or impact matching may press a wheel hard into the deck), so only
+        explicit schemes are held to the bound."""
+        unknown = step.unknown
+        worst = float(np.max(np.abs(pc[unknown]))) if len(unknown) else 0.0
+        bound = math.inf if self.scheme == "implicit" else BLOW_UP * float(self.weight.max())
+        if not np.isfinite(worst) or worst > bound:
+            raise CouplingError(f"at t = {step.t0:.9g} s the contact forces diverged (|p_c| = {worst:.3g} N, "
+                                f"{worst / self.weight.max():.3g} x the axle load) with the "
+                                f"{self.scheme} scheme")
+
+    def _accept(self, step, F, deck) -> CosimState:
+        """The accepted step: new snapshots and the outputs (vehicles not stepped keep theirs)."""
+        state, t1, mode = step.state, step.t1, step.state.mode
+        snaps = [self._bridge_fmu.snapshot()] + list(state.snapshots[1:])
         clocks = list(state.clocks)
         vals = np.array([state.y1, state.y1d, state.y1dd, state.y2, state.y2d, state.y2dd])
-        for s in np.flatnonzero(stepped):
-            snaps[1 + s] = self.v[s].snapshot()
+        for s in np.flatnonzero(step.stepped):
+            snaps[1 + s] = self._vehicle_fmus[s].snapshot()
             clocks[s] = t1
-            vals[:, s] = self.v[s].get(["y1", "y1d", "y1dd", "y2", "y2d", "y2dd"])
-        snaps = tuple(snaps)
-        mon = self.b.get(self._mon_names)
+            vals[:, s] = self._vehicle_fmus[s].get(["y1", "y1d", "y1dd", "y2", "y2d", "y2dd"])
+        mon = self._bridge_fmu.get(self._mon_names)
         n_mon, n = len(self.scenario.monitors), self.scenario.n_modes
         q, qd = mon[2 * n_mon:2 * n_mon + n], mon[2 * n_mon + n:]
-        on = (mode != AHEAD) & (mode != GONE)
+        on = step.on
         u, ud, udd = (np.where(on, row, 0.0) for row in deck)
         F_out = np.where(on, F, 0.0)
-        h = t1 - state.t
-        rate = (F_out - state.F) / h if self._is_step(h) else state.F_rate
-        return replace(state, t=t1, F_rate=rate, clocks=tuple(clocks), udd=udd, y1=vals[0], y1d=vals[1], y1dd=vals[2], y2=vals[3], y2d=vals[4],
-                       y2dd=vals[5], u=u, ud=ud, F=F_out, snapshots=snaps, w=mon[:n_mon], M=mon[n_mon:2 * n_mon],
-                       q=q, qd=qd)
+        rate = (F_out - state.F) / step.h if self._is_step(step.h) else state.F_rate
+        return replace(state, t=t1, F_rate=rate, clocks=tuple(clocks), udd=udd, y1=vals[0], y1d=vals[1],
+                       y1dd=vals[2], y2=vals[3], y2d=vals[4], y2dd=vals[5], u=u, ud=ud, F=F_out,
+                       snapshots=tuple(snaps), w=mon[:n_mon], M=mon[n_mon:2 * n_mon], q=q, qd=qd)
+
+
+@dataclass(frozen=True)
+class _MacroStep:
+    """One macro step's fixed data: from ``state`` over ``h`` (s)."""
+
+    state: CosimState
+    t0: float
+    h: float
+    on: np.ndarray          # vehicles on the bridge
+    stepped: np.ndarray     # vehicles whose FMU steps (on the bridge, or in impact)
+    unknown: np.ndarray     # indices of the wheels whose force is iterated (contact, tyre)
+    kinematics: dict        # the bridge FMU's x_i, v_i, a_i at the step's start
+    fmu_mode: list          # the vehicle FMUs' mode input
+
+    @property
+    def t1(self) -> float:
+        return self.t0 + self.h
 
 
 def solve_cosim(scenario, *, scheme="implicit", acceleration="iqn-ils", tol=1e-10, max_iter=50,
                 allow_unstable=False, fmu_dir=None, progress=None):
     """Simulate ``scenario`` through the FMUs; the Result carries ``coupling`` statistics."""
-    from .solver import SolverError, solve
-
     with CosimSystem(scenario, scheme=scheme, acceleration=acceleration, tol=tol, max_iter=max_iter,
                      allow_unstable=allow_unstable, fmu_dir=fmu_dir) as system:
         try:

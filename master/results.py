@@ -121,11 +121,14 @@ def jsonable(obj):
     return obj
 
 
-def atomic_write(path, text):
-    """Write ``text`` to ``path`` through a temporary file and os.replace (never half a file)."""
+def atomic_write(path, data):
+    """Write ``data`` (str or bytes) to ``path`` through a temporary file, flushed to disk,
+    and os.replace: a reader, or a run killed half-way, never sees half a file."""
     tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w") as fh:
-        fh.write(text)
+    with open(tmp, "wb") as fh:
+        fh.write(data.encode() if isinstance(data, str) else data)
+        fh.flush()
+        os.fsync(fh.fileno())
     os.replace(tmp, path)
 
 

@@ -20,6 +20,7 @@ from vbi_kernels.vehicle.kinematics import SpeedLaw
 from vbi_kernels.vehicle.model import GRAVITY, Fleet, Vehicle
 
 from .impact import ImpactSettings
+from .monolithic import CoupledSystem
 
 __all__ = ["Scenario", "paper_scenario", "PRESETS", "RECONTACT", "CONTACT_MODELS", "preset", "MAX_STEPS",
            "MAX_MODES", "steps_for_macro_step", "fundamental_frequency", "speed_from_alpha"]
@@ -167,7 +168,6 @@ class Scenario:
 
     def system(self):
         """The discrete coupled equations of this scenario (master.monolithic.CoupledSystem)."""
-        from .monolithic import CoupledSystem
         return CoupledSystem(self.bridge(), self.fleet(), self.speed, self.g,
                              self.tyre if self.contact == "compliant" else None)
 

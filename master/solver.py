@@ -17,7 +17,11 @@ from .events import locate
 from .impact import ImpactOutcome, match_impact, recontact_criteria
 from .results import Recorder, Result
 
-__all__ = ["solve", "SolverError"]
+__all__ = ["solve", "SolverError", "SOLVERS"]
+
+#: The two ways to solve a scenario: through the FMUs (fmu_system.solve_cosim, the default)
+#: or directly (solve with the monolithic CoupledSystem).
+SOLVERS = ("cosim", "monolithic")
 
 MAX_EVENTS_PER_STEP = 200
 VELOCITY_POINTS = 201

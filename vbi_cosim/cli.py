@@ -9,14 +9,24 @@ import json
 import os
 import sys
 
+import numpy as np
+
+from master.coupling import ACCELERATIONS
+from master.fmu_system import SCHEMES
+from master.scenario import PRESETS, RECONTACT, preset, steps_for_macro_step
+from master.solver import SOLVERS, SolverError
+from vbi_kernels.bridge.beam import Beam, natural_frequencies
 from vbi_kernels.common.errors import ParameterError
 
 from .args import Parser, UsageError, number, positive_int
+from .figures import draw_all, read_results
+from . import reproduce as reproduction
+from .scenario_file import SOLVER_DEFAULTS, load_scenario, solve_scenario
+from .sweep import add_sweep_parser, cmd_sweep
 
 __all__ = ["main", "entry", "build_parser", "check_reproduction_flags", "UsageError", "positive_int",
            "REPRODUCTION_OUT"]
 
-SOLVERS = ("cosim", "monolithic")
 #: The reproduction's default output folder per solver: a monolithic run does not overwrite
 #: the co-simulation's figures.
 REPRODUCTION_OUT = {"cosim": "results", "monolithic": "results-monolithic"}
@@ -25,8 +35,6 @@ REPRODUCTION_FLAGS = {"out": "--out", "workers": "--workers", "repro_solver": "-
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from master.scenario import PRESETS, RECONTACT
-
     parser = Parser(prog="vbi-cosim", description="Vehicle-bridge interaction with separation and impact "
                      "(Cheng, Au, Cheung & Zheng 1999).  Without a COMMAND: the paper's numerical example "
                      "(Figs. 5-16) into results/, or results-monolithic/ with --solver monolithic; the options "
@@ -71,9 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="cosim (the FMUs through the master, default) or monolithic (the direct solver)")
     run.add_argument("--macro-step", type=number, default=None, metavar="S",
                      help="macro (time) step in seconds, instead of --steps (rounded down to fit the crossing)")
-    run.add_argument("--scheme", choices=("implicit", "gauss-seidel", "jacobi"), default=None,
+    run.add_argument("--scheme", choices=SCHEMES, default=None,
                      help="co-simulation coupling (default implicit; explicit ones need compliant contact)")
-    run.add_argument("--acceleration", choices=("iqn-ils", "aitken"), default=None,
+    run.add_argument("--acceleration", choices=tuple(ACCELERATIONS), default=None,
                      help="implicit coupling's fixed-point acceleration (default iqn-ils)")
     run.add_argument("--coupling-tol", type=number, default=None, metavar="TOL",
                      help="implicit coupling tolerance on the contact forces, relative to the axle load "
@@ -85,17 +93,11 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("result_dir", metavar="RESULT_DIR", help="folder with summary.json and the fig*.csv files")
     plot.add_argument("--dest", default=None, metavar="DIR", help="write the figures here (default RESULT_DIR)")
 
-    from vbi_cosim.sweep import add_sweep_parser
     add_sweep_parser(sub)
     return parser
 
 
 def cmd_modes(args):
-    import numpy as np
-
-    from vbi_kernels.bridge.beam import Beam
-    from vbi_kernels.bridge.beam import natural_frequencies
-
     n_s = len(args.spans)
     if len(args.ends) > 2:
         raise UsageError(f"--ends takes one or two values, got {len(args.ends)}")
@@ -119,10 +121,6 @@ def cmd_modes(args):
 
 
 def cmd_run(args):
-    from master.solver import SolverError
-    from master.scenario import preset, steps_for_macro_step
-    from vbi_cosim.scenario_file import SOLVER_DEFAULTS, load_scenario, solve_scenario
-
     kw = {k: v for k, v in dict(alpha=args.alpha, kappa=args.kappa).items() if v is not None}
     solver_kw = {k: v for k, v in dict(recontact=args.recontact, n_modes=args.modes, steps=args.steps,
                                        integrator=args.integrator, theta=args.theta,
@@ -173,14 +171,12 @@ def cmd_run(args):
 
 
 def cmd_reproduce(args):
-    from vbi_cosim.reproduce import print_table, reproduce
-
     solver = args.repro_solver or "cosim"
     out = args.out or REPRODUCTION_OUT[solver]
     print(f"Reproducing Cheng et al. (1999), section 3, with the {solver} solver, into {os.path.join(out, '')} ...",
           file=sys.stderr)
-    summary = reproduce(out, workers=args.workers or 2, quick=bool(args.quick), solver=solver)
-    print_table(summary)
+    summary = reproduction.reproduce(out, workers=args.workers or 2, quick=bool(args.quick), solver=solver)
+    reproduction.print_table(summary)
     print(f"\nwrote {len(summary['files'])} files into {os.path.join(out, '')}")
     return 0
 
@@ -210,8 +206,6 @@ def check_reproduction_flags(args):
 
 
 def cmd_plot(args):
-    from vbi_cosim.figures import draw_all, read_results
-
     files = draw_all(args.dest or args.result_dir, read_results(args.result_dir))
     for path in files:
         print(path)
@@ -235,10 +229,7 @@ def main(argv=None) -> int:
         if args.command is None:
             return cmd_reproduce(args)
         check_reproduction_flags(args)
-        if args.command == "sweep":
-            from vbi_cosim.sweep import cmd_sweep
-            return cmd_sweep(args)
-        return {"modes": cmd_modes, "run": cmd_run, "plot": cmd_plot}[args.command](args)
+        return {"modes": cmd_modes, "run": cmd_run, "plot": cmd_plot, "sweep": cmd_sweep}[args.command](args)
     except (UsageError, ParameterError) as exc:
         print(f"vbi-cosim: error: {exc}", file=sys.stderr)
         return 2

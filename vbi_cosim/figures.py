@@ -12,6 +12,8 @@ import os
 
 import numpy as np
 
+from master.impact import Pulse
+
 from vbi_kernels.common.errors import ParameterError
 
 __all__ = ["draw_all", "read_results", "read_sweep_csv", "read_history_csv", "FIGURES"]
@@ -27,6 +29,8 @@ _SWEEP_TYPES = dict(alpha=float, recontact=str, Dd=float, Dm=float, min_contact_
 
 
 def _plt():
+    # here, not at the top: the backend is chosen before pyplot is imported, and only
+    # when a figure is drawn
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -182,8 +186,6 @@ def _draw_histories(plt, save, histories, velocities):
     weight = h["weight"]   # (m1 + m2) g: the paper's force ratio
     first = h["impacts"][0]
     if first.get("p_im") is not None:   # fig. 9: the assumed pulse, as matched at the first impact
-        from master.impact import Pulse
-
         settings = h.get("impact_settings", {})
         pulse = Pulse(0.0, 1.0, first["p_im"] / weight, first["p_c0"] / weight,
                       settings.get("beta", 0.5), settings.get("shape", "linear"))

@@ -8,6 +8,7 @@ sweep, a JSON summary and PNG figures into the output folder.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 
@@ -17,6 +18,9 @@ from master.fmu_system import solve_cosim
 from master.solver import solve
 from master.results import atomic_write, jsonable
 from master.scenario import paper_scenario
+
+from .figures import draw_all, read_results
+from . import sweep as sweeps
 
 __all__ = ["reproduce", "SWEEPS", "QUICK_SWEEPS"]
 
@@ -41,12 +45,9 @@ ROW_FIELDS = ("alpha", "recontact", "Dd", "Dm", "min_contact_force_ratio", "n_se
 def run_sweep(rough, alphas, treatments, workers=1, progress=True, *, solver="monolithic"):
     """One sweep through vbi_cosim.sweep (``workers`` processes, or this one for 1); rows in
     the order treatments x alphas.  A run the solver stops ends the reproduction."""
-    from .sweep import build_spec
-    from .sweep import run_sweep as sweep
-
-    spec = build_spec(preset="paper-rough" if rough else "paper-smooth", alphas=[float(a) for a in alphas],
+    spec = sweeps.build_spec(preset="paper-rough" if rough else "paper-smooth", alphas=[float(a) for a in alphas],
                       treatments=list(treatments), solver=solver)
-    summary = sweep(spec, None, workers=workers, executor="process" if workers > 1 else "inline",
+    summary = sweeps.run_sweep(spec, None, workers=workers, executor="process" if workers > 1 else "inline",
                     progress=progress)
     bad = summary["failed"] + [r for r in summary["rows"] if r.get("error")]
     if bad:
@@ -58,13 +59,12 @@ def run_sweep(rough, alphas, treatments, workers=1, progress=True, *, solver="mo
 def write_sweep_csv(path, rows):
     fields = ["alpha", "recontact", "Dd", "Dm", "min_contact_force_ratio", "n_separations", "n_impacts",
               "separations"]
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(fields)
-        for row in rows:
-            w.writerow([row[f] if f != "separations" else json.dumps(row[f]) for f in fields])
-    os.replace(tmp, path)
+    text = io.StringIO(newline="")
+    w = csv.writer(text)
+    w.writerow(fields)
+    for row in rows:
+        w.writerow([row[f] if f != "separations" else json.dumps(row[f]) for f in fields])
+    atomic_write(path, text.getvalue())
 
 
 def reproduce(out="results", *, workers=1, progress=True, sweeps=None, figures=True, quick=False,
@@ -102,7 +102,6 @@ def reproduce(out="results", *, workers=1, progress=True, sweeps=None, figures=T
     summary["files"].append(path)
     atomic_write(path, json.dumps(jsonable(summary), indent=1))
     if figures:   # drawn from the files just written, as `vbi-cosim plot` draws them
-        from .figures import draw_all, read_results
         summary["files"][-1:-1] = draw_all(out, read_results(out))
         atomic_write(path, json.dumps(jsonable(summary), indent=1))
     return jsonable(summary)

@@ -41,15 +41,32 @@ import hashlib
 import io
 import json
 import math
+import multiprocessing
+import multiprocessing.util
 import os
 import shlex
+import socket
 import sys
 import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from master.scenario import fundamental_frequency, speed_from_alpha
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+from tqdm import tqdm
+
+from master.fmu_parameters import bridge_parameters
+from master.fmu_system import CosimSystem, check_cosim_scenario, modal_slots
+from master.results import atomic_write, jsonable
+from master.scenario import PRESETS, RECONTACT, fundamental_frequency, speed_from_alpha
+from master.scenario import preset as preset_scenario
+from master.solver import SOLVERS, SolverError, solve
+from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.vehicle.kinematics import SpeedLaw
+
+from .args import UsageError, positive_int
+from .scenario_file import load_scenario
 
 __all__ = ["SweepSpec", "SweepError", "parse_alpha", "build_spec", "spec_from_manifest", "run_sweep", "run_job",
            "read_journal", "CSV_FIELDS", "add_sweep_parser", "cmd_sweep", "resume_command", "EXECUTORS"]
@@ -123,18 +140,14 @@ class SweepSpec:
         return [(_label(t), float(a)) for t in self.treatments for a in self.alphas]
 
     def scenario(self, alpha, treatment):
-        from master.scenario import preset
-
         if "preset" in self.source:
-            return preset(self.source["preset"], alpha=float(alpha), recontact=treatment, **self.overrides)
+            return preset_scenario(self.source["preset"], alpha=float(alpha), recontact=treatment, **self.overrides)
         return _file_scenario(self._base, float(alpha), treatment, self.overrides)
 
 
 def _file_scenario(base, alpha, treatment, overrides):
     """The file's scenario at the speed of ``alpha`` (scenario.speed_from_alpha; the
     acceleration and the start kept)."""
-    from vbi_kernels.vehicle.kinematics import SpeedLaw
-
     speed = SpeedLaw(speed_from_alpha(alpha, base.beam), base.speed.a, base.speed.x0)
     meta = {**base.meta, "alpha": alpha, "omega_1": fundamental_frequency(base.beam)}
     return base.with_(speed=speed, recontact=treatment if treatment is not None else base.recontact,
@@ -149,10 +162,6 @@ def build_spec(*, preset=None, path=None, alphas, treatments=None, solver=None, 
                cosim=None) -> SweepSpec:
     """A SweepSpec from a preset name or a scenario file (vbi_cosim.scenario_file.load_scenario),
     with every run's scenario built and checked (ParameterError names a bad field)."""
-    from vbi_kernels.common.errors import ParameterError
-
-    from master.scenario import PRESETS, RECONTACT
-
     if (preset is None) == (path is None):
         raise SweepError("give a scenario: --preset NAME or SCENARIO.toml (one of them)")
     overrides = {k: v for k, v in dict(steps=steps, n_modes=n_modes).items() if v is not None}
@@ -164,10 +173,6 @@ def build_spec(*, preset=None, path=None, alphas, treatments=None, solver=None, 
         source = {"preset": preset}
         file_solver = None
     else:
-        try:
-            from .scenario_file import load_scenario
-        except ImportError as exc:
-            raise SweepError(f"scenario files need vbi_cosim.scenario_file ({exc}); use --preset") from None
         path = Path(path)
         if not path.is_file():
             raise SweepError(f"SCENARIO.toml: no such file: {path}")
@@ -182,8 +187,8 @@ def build_spec(*, preset=None, path=None, alphas, treatments=None, solver=None, 
         source = {"file": str(path.resolve()), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
     cosim_kw.update(cosim or {})
     solver = solver or file_solver or "cosim"
-    if solver not in ("cosim", "monolithic"):
-        raise ParameterError("solver", solver, "must be cosim or monolithic")
+    if solver not in SOLVERS:
+        raise ParameterError("solver", solver, f"must be one of {', '.join(SOLVERS)}")
     if treatments:
         for t in treatments:
             if isinstance(t, str) and t not in RECONTACT:
@@ -227,8 +232,6 @@ def spec_from_manifest(manifest, *, preset=None, path=None, alphas=None, treatme
 
 
 def _check_for_cosim(scenario, cosim_kw):
-    from master.fmu_parameters import bridge_parameters
-    from master.fmu_system import check_cosim_scenario
     check_cosim_scenario(scenario, cosim_kw.get("scheme", "implicit"), cosim_kw.get("allow_unstable", False))
     bridge_parameters(scenario)          # a roughness the bridge FMU cannot take raises
 
@@ -252,8 +255,6 @@ def _close_all():
 
 def _system_for(scenario, options):
     """This thread's CosimSystem for the scenario's vehicle count, moved to ``scenario``."""
-    from master.fmu_system import CosimSystem, modal_slots
-
     systems = getattr(_local, "systems", None)
     if systems is None:
         systems = _local.systems = {}
@@ -274,8 +275,7 @@ def _system_for(scenario, options):
         if not _registry:
             atexit.register(_close_all)
             try:   # a pool worker leaves through multiprocessing's exit, not always atexit
-                from multiprocessing import util
-                util.Finalize(None, _close_all, exitpriority=10)
+                multiprocessing.util.Finalize(None, _close_all, exitpriority=10)
             except Exception:   # noqa: BLE001
                 pass
         _registry.append(system)
@@ -304,8 +304,6 @@ def _result_row(result) -> dict:
 def run_job(job: dict) -> dict:
     """One run of a sweep (in a worker): ``job`` has alpha, recontact (label), scenario,
     solver and cosim options; returns the row (deterministic fields + worker facts)."""
-    from master.solver import SolverError, solve
-
     scenario, solver = job["scenario"], job["solver"]
     start = time.perf_counter()
     row = dict(alpha=job["alpha"], recontact=job["recontact"])
@@ -328,7 +326,6 @@ def run_job(job: dict) -> dict:
     except SolverError as exc:
         row.update(Dd=None, Dm=None, min_contact_force_ratio=None, n_separations=None, separations=[],
                    n_impacts=None, error=f"solver stopped {exc}")
-    import socket
     row.update(solver=solver, wall_s=time.perf_counter() - start, worker=f"{socket.gethostname()}:{os.getpid()}",
                thread=threading.get_ident(), fmu_instances=COUNTERS["fmu_instances"],
                reconfigures=COUNTERS["reconfigures"], sys_path=len(sys.path), **extra)
@@ -347,9 +344,6 @@ def _execute(jobs, executor, workers, scheduler):
             except Exception as exc:   # noqa: BLE001 - reported, not recorded
                 yield job, exc
     elif executor == "process":
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
         # spawn: a clean interpreter per worker (the parent may hold FMUs, threads, a dask client)
         pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn"))
         try:
@@ -360,8 +354,9 @@ def _execute(jobs, executor, workers, scheduler):
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
     elif executor == "dask":
-        try:
-            from distributed import Client, as_completed
+        try:   # optional: the 'dask' extra
+            from distributed import Client
+            from distributed import as_completed as dask_completed
         except ImportError:
             raise SweepError("argument --executor dask: needs dask.distributed, the 'dask' extra: pip install -e "
                              "'.[dask]' in the checkout (e.g. .venv/bin/pip install -e '.[dask]')") from None
@@ -375,7 +370,7 @@ def _execute(jobs, executor, workers, scheduler):
         try:
             futures = client.map(run_job, jobs, pure=False)
             index = {fut.key: job for fut, job in zip(futures, jobs)}
-            for fut in as_completed(futures, loop=client.loop):
+            for fut in dask_completed(futures, loop=client.loop):
                 try:
                     row = fut.result()
                 except Exception as exc:   # noqa: BLE001 - reported, not recorded
@@ -390,15 +385,6 @@ def _execute(jobs, executor, workers, scheduler):
 
 
 # -- files ------------------------------------------------------------------------------------------
-def _fsync_write(path, data: bytes):
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def _csv_text(rows, order) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -450,7 +436,6 @@ def read_journal(path):
 
 
 def _encode(obj) -> bytes:
-    from master.results import jsonable
     return (json.dumps(jsonable(obj), separators=(",", ":")) + "\n").encode()
 
 
@@ -512,12 +497,12 @@ def run_sweep(spec: SweepSpec, out=None, *, name="sweep", workers=2, executor="p
             wanted = set(order)
             rows = {k: v for k, v in old_rows.items() if k in wanted}
         else:
-            _fsync_write(paths["jsonl"], _encode({"manifest": manifest}))
+            atomic_write(paths["jsonl"], _encode({"manifest": manifest}))
             for p in (paths["csv"], paths["json"]):
                 if p.exists():
                     p.unlink()
         journal = open(paths["jsonl"], "ab")
-        _fsync_write(paths["csv"], _csv_text(rows, order).encode())
+        atomic_write(paths["csv"], _csv_text(rows, order).encode())
         _write_summary(paths, manifest, rows, order, "running", [], 0.0)
     todo = [k for k in order if k not in rows]
     by_label = {_label(t): t for t in spec.treatments}
@@ -526,7 +511,6 @@ def run_sweep(spec: SweepSpec, out=None, *, name="sweep", workers=2, executor="p
     failed = []
     bar = None
     if progress:
-        from tqdm import tqdm
         bar = tqdm(total=len(order), initial=len(order) - len(todo), file=sys.stderr, desc="sweep",
                    unit="run", leave=False, dynamic_ncols=True)
     status = "running"
@@ -545,7 +529,7 @@ def run_sweep(spec: SweepSpec, out=None, *, name="sweep", workers=2, executor="p
                     os.fsync(journal.fileno())
                 rows[key] = row
                 if out is not None:
-                    _fsync_write(paths["csv"], _csv_text(rows, order).encode())
+                    atomic_write(paths["csv"], _csv_text(rows, order).encode())
                 if on_row is not None:
                     on_row(key, row)
             if bar is not None:
@@ -575,15 +559,12 @@ def _summary(manifest, rows, order, status, failed, wall):
 def _write_summary(paths, manifest, rows, order, status, failed, wall):
     summary = _summary(manifest, rows, order, status, failed, wall)
     summary["files"] = [str(p) for p in paths.values()]
-    _fsync_write(paths["json"], (json.dumps(summary, indent=1) + "\n").encode())
+    atomic_write(paths["json"], (json.dumps(summary, indent=1) + "\n").encode())
 
 
 # -- command line -----------------------------------------------------------------------------------------
 def add_sweep_parser(sub):
     """The ``sweep`` subcommand on the CLI's subparsers."""
-    from .args import positive_int
-    from master.scenario import PRESETS, RECONTACT
-
     p = sub.add_parser(
         "sweep", help="a speed sweep: one crossing per alpha (and re-contact treatment), parallel, resumable",
         description="Run one crossing per alpha in START:STOP:STEP (and per --recontact treatment) in parallel; "
@@ -604,7 +585,7 @@ def add_sweep_parser(sub):
     p.add_argument("--recontact", choices=RECONTACT, nargs="+", default=None, metavar="T",
                    help=f"re-contact treatment(s), one run per alpha each ({', '.join(RECONTACT)}; "
                    "default: the scenario's, 'impact' for a preset)")
-    p.add_argument("--solver", choices=("cosim", "monolithic"), default=None,
+    p.add_argument("--solver", choices=SOLVERS, default=None,
                    help="cosim (FMUs, reused between runs; default) or monolithic")
     p.add_argument("--steps", type=positive_int, default=None, help="time steps over each crossing")
     p.add_argument("--modes", type=positive_int, default=None, help="bridge modes")
@@ -630,8 +611,6 @@ def resume_command(out) -> str:
 
 def cmd_sweep(args, *, on_row=None) -> int:
     """``vbi-cosim sweep``; ``on_row`` as in run_sweep."""
-    from .args import UsageError
-
     if args.scenario is not None and args.preset is not None:
         raise UsageError("give --preset NAME or SCENARIO.toml, not both")
     if args.executor == "dask" and not args.scheduler:
