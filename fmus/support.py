@@ -1,19 +1,12 @@
 """What both FMU slaves share: full-state rollback, the step and error contract.
 
-pythonfmu 0.7.0 (pinned) facts this relies on, measured here (see fmus/*/README.md):
-
-* its default ``_get_fmu_state`` saves only registered variables, so internal numpy state
-  would silently not roll back: we save every attribute, copying arrays on get and on set;
-* ``_fmu_state_to_bytes``/``_fmu_state_from_bytes`` are called on the class (static);
-* any Python exception in a callback becomes fmi2Fatal and leaves the instance half-freed
-  (a later call is a use-after-free), and fmi2Error cannot be returned from Python at all.
-  So no exception ever leaves a callback: a bad parameter is logged at error level naming
-  it when initialisation ends, the ``error`` output carries the message, and every doStep
-  then returns False.  The FMI front in fmus/guard (C, built by build_fmus.py) turns these
-  verdicts into fmi2Error: a non-empty ``error`` after exitInitializationMode, and a
-  refused step, since these slaves refuse a step only on error.
-
-``vbi_vehicle/fmu_support.py`` links to this file so each FMU bundles its own copy.
+``SlaveSupport`` is a mixin for a pythonfmu 0.7.0 ``Fmi2Slave``: it saves and restores
+every instance attribute (getFMUstate/setFMUstate, pickled for serialisation), checks each
+doStep (step size, communication point, initialised), and never lets an exception reach
+pythonfmu's wrapper: a failure is logged at error level naming the parameter or value, the
+``error`` output carries it and every later step is refused, which the FMI front
+(``fmus/guard``) turns into fmi2Error.  Each FMU bundles this file in its own build-unique
+package (``fmus/build.py``).  Why each of these is needed: docs/pitfalls.md.
 """
 from __future__ import annotations
 
