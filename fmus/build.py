@@ -27,6 +27,12 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+import fmpy
+import pythonfmu
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+from pythonfmu.builder import FmuBuilder
+
 from vbi_kernels.common.errors import ParameterError, check_whole
 
 HERE = Path(__file__).resolve().parent
@@ -70,7 +76,6 @@ def _sources(fmu: Fmu, kernels: Path):
 
 
 def _digest(name, fmu: Fmu, newargs, kernels: Path) -> str:
-    import pythonfmu
     h = hashlib.sha256()
     h.update(json.dumps([name, newargs, pythonfmu.__version__, sys.version_info[:2]]).encode())
     for f in _sources(fmu, kernels):
@@ -99,9 +104,6 @@ def _stage(fmu: Fmu, kernels: Path, tmp: Path, package: str, module: str) -> Pat
 def build_one(name: str, out: Path, newargs: dict, force: bool = False, *, kernels: Path = KERNELS) -> Path:
     """Build (or reuse) one FMU; returns its path.  ``kernels``: the kernel package to bundle
     (another copy of vbi_kernels, for tests)."""
-    from fmpy.validation import validate_fmu
-    from pythonfmu.builder import FmuBuilder
-
     fmu_def = FMUS[name]
     kernels = Path(kernels)
     out.mkdir(parents=True, exist_ok=True)
@@ -158,7 +160,7 @@ def _guard_config(md, impl: str) -> str:
                  "GV_SET_INIT" if v.causality == "parameter" else "0")
         rows.append(f"    {{{_TYPES[v.type]}, {flags}, {json.dumps(v.name)}}},")
     error = next((v.valueReference for v in md.modelVariables if v.name == "error" and v.type == "String"), -1)
-    return "\n".join([f"/* written by build_fmus.py from {md.modelName}'s modelDescription.xml */",
+    return "\n".join([f"/* written by fmus/build.py from {md.modelName}'s modelDescription.xml */",
                       f"#define GUARD_IMPL {json.dumps(impl)}", f"#define GUARD_ERROR_VR {error}",
                       f"#define GUARD_N_VR {len(rows)}", "static const GuardVar GUARD_VARS[] = {", *rows, "};", ""])
 
@@ -166,8 +168,6 @@ def _guard_config(md, impl: str) -> str:
 def guard(fmu: Path) -> None:
     """Put fmi2_guard (guard/README.md) in front of pythonfmu's library for this platform:
     it becomes binaries/<platform>/<id>.so and loads pythonfmu's, renamed <id>.pythonfmu.so."""
-    import fmpy
-    from fmpy import read_model_description
     md = read_model_description(str(fmu))
     ident = md.coSimulation.modelIdentifier
     folder = f"binaries/{fmpy.platform}/"

@@ -16,6 +16,7 @@ import pickle
 import traceback
 
 import numpy as np
+from pythonfmu.enums import Fmi2Status
 
 __all__ = ["SlaveSupport", "parse_floats", "finite_inputs", "TIME_RTOL", "MAX_SUBSTEPS"]
 
@@ -74,7 +75,6 @@ class SlaveSupport:
         """pythonfmu 0.7.0 hands the message to the host's logger as its printf format
         (fmpy's logger proxy, like most C hosts, formats it): a '%' from a parameter value
         would read garbage arguments, so every '%' is sent as '%%'."""
-        from pythonfmu.enums import Fmi2Status
         super().log(str(msg).replace("%", "%%"), Fmi2Status.ok if status is None else status, category, debug)
 
     # -- rollback ------------------------------------------------------------------------
@@ -161,8 +161,7 @@ class SlaveSupport:
 
         def setter(value):
             if getattr(self, "_initialized", False):
-                from pythonfmu.enums import Fmi2Status
-                self.log(f"parameter '{name}' is fixed: setting it to {value!r} after initialisation "
+                        self.log(f"parameter '{name}' is fixed: setting it to {value!r} after initialisation "
                          f"is ignored (it stays {getattr(self, name)!r})", Fmi2Status.warning)
             else:
                 setattr(self, name, value)
@@ -178,5 +177,4 @@ class SlaveSupport:
 
     @staticmethod
     def _error_status():
-        from pythonfmu.enums import Fmi2Status
         return Fmi2Status.error

@@ -1,1 +1,3 @@
-"""Solvers: the monolithic reference solver, the co-simulation master and the CLI."""
+"""The co-simulation core: the System protocol, the event loop (solver.py) and its two
+systems, monolithic (CoupledSystem) and through the FMUs (CosimSystem); no application
+code (that is vbi_cosim)."""

@@ -8,8 +8,8 @@ Steps:
 
 1. copy the working tree (``git ls-files --cached --others --exclude-standard``: tracked and
    new files with their uncommitted edits) into one scratch folder
-   per job; each copy builds its own FMUs (master/cosim.py and build_fmus.py put them under
-   the checkout they are imported from) and is run with its own packages first on
+   per job; each copy builds its own FMUs (fmus/build.py puts them under the checkout it is
+   imported from) and is run with its own packages first on
    PYTHONPATH, ahead of the editable install;
 2. check every selected entry: the file exists, ``original`` occurs exactly once, the
    mutated file still compiles -- else stop (the list is out of date);

@@ -301,8 +301,9 @@ def private_imports(path):
 
 
 def test_no_private_name_is_imported_from_another_module():
-    files = [*ROOT.glob("master/*.py"), *ROOT.glob("tests/*.py"), *ROOT.glob("benchmarks/*.py"),
-             ROOT / "build_fmus.py", *(p for p in ROOT.glob("fmus/**/*.py") if not p.is_symlink())]
+    files = [*ROOT.glob("master/*.py"), *ROOT.glob("vbi_cosim/*.py"), *ROOT.glob("vbi_kernels/**/*.py"),
+             *ROOT.glob("tests/*.py"), *ROOT.glob("benchmarks/*.py"), ROOT / "build_fmus.py",
+             *ROOT.glob("fmus/**/*.py")]
     found = sorted(f for path in files for f in private_imports(path))
     assert len(files) > 40
     assert found == [], found

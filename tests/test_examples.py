@@ -34,7 +34,7 @@ else:   # pragma: no cover - Python 3.10, as vbi_cosim.scenario_file
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 MULTI_SPAN = ["highway_3span_iso_c.toml", "railway_10_vehicle_train.toml"]
-G = 9.81        # the examples give no g: the documented default (master/scenario_file.py)
+G = 9.81        # the examples give no g: the documented default (vbi_cosim/scenario_file.py)
 
 
 def from_toml(name):

@@ -208,7 +208,7 @@ def test_libcosim_coupling_error_is_first_order(crossing):
 # -- 2. the ecos CLI -----------------------------------------------------------------------
 HALF_UNIT = 0.5e-6 * (1 + 1e-9)   # ecos prints Reals with %f: rounding to 6 decimals
 HINT_SIGSEGV = ("ecos died with SIGSEGV.  Known cause: a pythonfmu 0.7.0 FMU that imports "
-                "scipy.interpolate (vbi_bridge/roughness.py does, at module level) crashes the "
+                "scipy.interpolate at module level crashes the "
                 "embedded interpreter in Py_FinalizeEx when ecos unloads it, after the CSV is "
                 "written.  Importing make_smoothing_spline lazily, inside Profile, avoids it.")
 

@@ -62,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="simulate one crossing: a preset or a scenario file")
     run.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO.toml",
-                     help="scenario file (see examples/ and master/scenario_file.py); flags given here "
+                     help="scenario file (see examples/ and the schema in vbi_cosim/scenario_file.py); flags given here "
                      "override its [solver] settings")
     run.add_argument("--preset", choices=PRESETS, default=None, help="a preset (default paper-rough)")
     run.add_argument("--alpha", type=number, default=None, help="speed ratio v pi/(omega_1 l) (default 0.5)")

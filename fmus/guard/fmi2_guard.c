@@ -21,7 +21,7 @@
  * again (fmi2FreeInstance then only frees this front: a leak rather than a use-after-free).
  *
  * The variable table comes from the FMU's modelDescription.xml through guard_config.h,
- * written by build_fmus.py.
+ * written by fmus/build.py.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>

@@ -12,8 +12,7 @@ as for the modal bridge) or 2-D (dense, as for a vehicle); the state may carry t
 batch columns, which the monolithic solver uses to get the exact affine dependence of a
 step on its interface forces in one call.
 
-This file is the single source of the stepper; ``vbi_vehicle/steppers.py`` is a link to
-it so that each FMU bundles a private copy under its own package name.
+The one stepper of the project: the monolithic solver and both FMU slaves use it.
 """
 from __future__ import annotations
 
