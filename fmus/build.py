@@ -68,18 +68,20 @@ class BuildError(RuntimeError):
 
 
 def _sources(fmu: Fmu, kernels: Path):
-    files = [Path(__file__).resolve(), GUARD, SUPPORT, fmu.script]   # the builder too: it decides what ships
-    files += [kernels / "__init__.py"]
+    """(name in the FMU, file) of everything that decides what ships: the builder too."""
+    files = [(f.name, f) for f in (Path(__file__).resolve(), GUARD, SUPPORT, fmu.script)]
+    files.append(("kernels/__init__.py", kernels / "__init__.py"))
     for part in fmu.kernels:
-        files += sorted(p for p in (kernels / part).rglob("*.py") if "__pycache__" not in p.parts)
+        files += [(f"kernels/{p.relative_to(kernels).as_posix()}", p)
+                  for p in sorted((kernels / part).rglob("*.py")) if "__pycache__" not in p.parts]
     return files
 
 
 def _digest(name, fmu: Fmu, newargs, kernels: Path) -> str:
     h = hashlib.sha256()
     h.update(json.dumps([name, newargs, pythonfmu.__version__, sys.version_info[:2]]).encode())
-    for f in _sources(fmu, kernels):
-        h.update(f.name.encode())
+    for label, f in _sources(fmu, kernels):
+        h.update(label.encode())
         h.update(f.read_bytes())
     return h.hexdigest()
 

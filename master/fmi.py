@@ -37,10 +37,8 @@ class Snapshot:
 
 class _Log:
     """The master's FMU logger: created once, never freed (the FMUs keep its pointer), files
-    each message under its instance name.  It does not go through fmpy's logger proxy, which
-    holds one process-wide callback (the last registered) and would steal or lose other
-    hosts' messages in the same process; the slaves send '%' as '%%', so the message is the
-    text itself once '%%' is folded back."""
+    each message under its instance name; not fmpy's logger proxy, whose one process-wide
+    callback loses other hosts' messages (docs/pitfalls.md).  The slaves send '%' as '%%'."""
 
     _instance = None
 

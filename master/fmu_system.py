@@ -163,13 +163,12 @@ class CosimSystem:
     def reconfigure(self, scenario):
         """Simulate ``scenario`` next with the same FMU instances (a parameter sweep).
 
-        Both FMUs get fmi2Reset, which re-creates the slave object with its default
-        parameters (measured), then the new scenario's parameters and a fresh
-        initialisation; coupling settings (scheme, acceleration, tolerance) are kept and
-        the statistics start again.  Unlike a new CosimSystem this instantiates nothing:
-        pythonfmu 0.7.0 leaks a sys.path entry and ~30 kB per instantiation, a reset adds
-        neither (measured).  ``scenario`` must have as many vehicles as this
-        system's FMUs were built for and at most ``n_modal`` modes."""
+        Both FMUs get fmi2Reset (the slaves start again from their defaults), then the new
+        scenario's parameters and a fresh initialisation; coupling settings (scheme,
+        acceleration, tolerance) are kept and the statistics start again.  Unlike a new
+        CosimSystem this instantiates nothing, so it leaks nothing (docs/pitfalls.md).
+        ``scenario`` must have as many vehicles as this system's FMUs were built for and at
+        most ``n_modal`` modes."""
         if not self._fmus:
             raise RuntimeError("reconfigure: this CosimSystem is closed")
         n_old, n_new = self.fleet.n, len(scenario.vehicles)
@@ -205,7 +204,7 @@ class CosimSystem:
                 pass
         self._fmus = []
         dirs = [str(d) for d in getattr(self, "_dirs", [])]
-        # pythonfmu puts each instance's resources folder on sys.path and never takes it off
+        # pythonfmu leaves each instance's resources folder on sys.path (docs/pitfalls.md)
         sys.path[:] = [p for p in sys.path if not any(p.startswith(d) for d in dirs)]
         for d in dirs:
             shutil.rmtree(d, ignore_errors=True)

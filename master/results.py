@@ -1,7 +1,6 @@
 """The result of a crossing: histories, magnification factors, separations and impacts."""
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -82,13 +81,6 @@ class Result:
         }
         out.update(self.extra)
         return jsonable(out)
-
-    def write_json(self, path, *, full=False):
-        """Summary (and with ``full`` the impact velocity distributions) as JSON, atomically."""
-        data = self.summary()
-        if full:
-            data["impacts"] = jsonable(self.impacts)
-        atomic_write(path, json.dumps(data, indent=2))
 
     def write_csv(self, path):
         """Histories as CSV: t, w_i, M_i per monitor, then pc_s, y1_s, y2_s, x_s, mode_s."""
@@ -197,21 +189,21 @@ class Recorder:
                     self.separation_ended(s, float(t[b]), float(x[s, b]))
 
     def result(self, scenario, n_steps, wall_s) -> Result:
-        sysm = self.system
+        system = self.system
         t, w, M, F, y1, y2, x, mode, q, qd, y1d, y2d, y1dd, y2dd = (np.array(col) for col in zip(*self.rows))
         w, M, F, y1, y2, x, mode, q, qd, y1d, y2d, y1dd, y2dd = (
             arr.T for arr in (w, M, F, y1, y2, x, mode, q, qd, y1d, y2d, y1dd, y2dd))
         self._tyre_separations(t, F, x, mode)
         for s in list(self._open):   # still in the air when leaving: ends at the exit
-            self.separation_ended(s, float(sysm.t_leave[s]), sysm.beam.length)
-        crossing_time = float(sysm.t_leave.max())
-        Dd_p, Dm_p, sw, sM = magnification(sysm.beam, sysm.monitors, sysm.weight,
-                                           sysm.fleet.offset, sysm.speed, t, w, M, crossing_time)
+            self.separation_ended(s, float(system.t_leave[s]), system.beam.length)
+        crossing_time = float(system.t_leave.max())
+        Dd_p, Dm_p, sw, sM = magnification(system.beam, system.monitors, system.weight,
+                                           system.fleet.offset, system.speed, t, w, M, crossing_time)
         on = (mode != AHEAD) & (mode != GONE) & (t[None, :] <= crossing_time)
-        ratio = np.where(on, F / sysm.weight[:, None], np.inf)
+        ratio = np.where(on, F / system.weight[:, None], np.inf)
         return Result(t=t, w=w, M=M, pc=F, y1=y1, y2=y2, x=x, mode=mode,
-                      monitors=np.asarray(sysm.monitors), crossing_time=crossing_time,
-                      length=sysm.beam.length, Dd=float(Dd_p.max()), Dm=float(Dm_p.max()),
+                      monitors=np.asarray(system.monitors), crossing_time=crossing_time,
+                      length=system.beam.length, Dd=float(Dd_p.max()), Dm=float(Dm_p.max()),
                       Dd_points=Dd_p, Dm_points=Dm_p, static_w=sw, static_M=sM,
                       min_contact_force_ratio=float(ratio.min()),
                       separations=sorted(self.separations, key=lambda r: (r["t_start"], r["vehicle"])),

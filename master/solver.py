@@ -67,10 +67,10 @@ class _Runner:
         self.x_grid = np.linspace(0.0, length, VELOCITY_POINTS)
 
     def run(self, progress):
-        sysm = self.system
-        self.state = sysm.enter_and_leave(self.state, self.tol)
+        system = self.system
+        self.state = system.enter_and_leave(self.state, self.tol)
         self.recorder.add(self.state)
-        kinematic = sysm.kinematic_times()
+        kinematic = system.kinematic_times()
         t_end = self.t0 + self.scenario.crossing_time + self.scenario.free_time
         for k in range(1, self.n_total + 1):
             t_target = min(self.t0 + k * self.h, t_end)
@@ -101,9 +101,9 @@ class _Runner:
         for s in np.flatnonzero((self.state.mode == CONTACT) & (self.state.F < 0.0)):
             if self.scenario.treatment(s) != "ignore":
                 self.separate(s)
-        sysm, state = self.system, self.state
+        system, state = self.system, self.state
         h = t_next - state.t
-        trial = sysm.advance(state, h)
+        trial = system.advance(state, h)
         self.n_steps += 1
         events = self.detect(state, trial)
         if not events:
@@ -111,11 +111,11 @@ class _Runner:
             return
         found = []
         for s, kind in events:
-            value = (lambda hh, s=s: sysm.advance(state, hh).F[s]) if kind == "separation" else \
-                    (lambda hh, s=s: sysm.advance(state, hh).gap[s])
+            value = (lambda hh, s=s: system.advance(state, hh).F[s]) if kind == "separation" else \
+                    (lambda hh, s=s: system.advance(state, hh).gap[s])
             found.append((locate(value, h, xtol=self.tol), s, kind))
         h_event, s, kind = min(found)
-        at_event = sysm.advance(state, h_event)
+        at_event = system.advance(state, h_event)
         self.accept(at_event)
         if kind == "separation":
             self.separate(s)
@@ -143,11 +143,11 @@ class _Runner:
 
     def separate(self, s):
         """Switch vehicle s to free flight at p_c = 0 (eqs. 51-53)."""
-        sysm, before = self.system, self.state
+        system, before = self.system, self.state
         if before.F[s] < 0.0:   # put on in tension, or tensile just after the step began:
             self.recorder.drop_last(before.t)   # that instant's tension never acts
-        after = sysm.instant(before.with_vehicle(s, mode=FLIGHT))
-        x = float(sysm.positions(before.t)[s])
+        after = system.instant(before.with_vehicle(s, mode=FLIGHT))
+        x = float(system.positions(before.t)[s])
         self.recorder.separation_started(
             s, before.t, x, pc_at_start=float(before.F[s]),
             accel_jump_y1=float(after.y1dd[s] - before.y1dd[s]),
@@ -156,22 +156,22 @@ class _Runner:
 
     def recontact_vehicle(self, s):
         """The gap closed at t2: re-attach as the treatment says."""
-        sysm, before = self.system, self.state
-        t2, x2 = before.t, float(sysm.positions(before.t)[s])
+        system, before = self.system, self.state
+        t2, x2 = before.t, float(system.positions(before.t)[s])
         self.recorder.separation_ended(s, t2, x2)
         approach = float(before.ud[s] - before.y1d[s])
-        record = dict(vehicle=int(s), t=t2, x=x2, xi=x2 / sysm.beam.length,
+        record = dict(vehicle=int(s), t=t2, x=x2, xi=x2 / system.beam.length,
                       approach_velocity=approach, kind=self.scenario.treatment(s),
                       criteria_met=bool(recontact_criteria(before.y1[s], before.u[s], self.scenario.impact)))
         if self.scenario.treatment(s) == "no-impact":
             self.accept(self.attach(before, s))
             return
-        J = sysm.plastic_impulse(before, s)
+        J = system.plastic_impulse(before, s)
         if self.scenario.treatment(s) == "plastic":
-            kicked = sysm.plastic(before, s)
+            kicked = system.plastic(before, s)
             after = self.attach(kicked, s)
             record.update(impulse=J, dt=0.0, p_im=None, p_c_after=float(after.F[s]),
-                          energy_loss=sysm.kinetic_energy(before) - sysm.kinetic_energy(kicked))
+                          energy_loss=system.kinetic_energy(before) - system.kinetic_energy(kicked))
         else:
             solution, states = self.match(before, s, J, approach)
             for st in states:
@@ -182,8 +182,8 @@ class _Runner:
                           plastic_impulse=J, success=solution.success,
                           message=solution.message, violation=solution.violation,
                           constraints=solution.constraints, evaluations=solution.nfev)
-        record["velocity"] = dict(x=self.x_grid, before=sysm.velocity_field(before, self.x_grid),
-                                  after=sysm.velocity_field(after, self.x_grid))
+        record["velocity"] = dict(x=self.x_grid, before=system.velocity_field(before, self.x_grid),
+                                  after=system.velocity_field(after, self.x_grid))
         self.recorder.impacts.append(record)
         self.accept(after)
 
@@ -192,19 +192,19 @@ class _Runner:
 
     def match(self, at_t2, s, plastic_impulse, approach):
         """Impact matching at t2 by SLSQP, each trial an impact phase from the checkpoint."""
-        sysm, settings = self.system, self.scenario.impact
+        system, settings = self.system, self.scenario.impact
         trials = {}
 
         def run(pulse):
             states = [at_t2.with_vehicle(s, mode=IMPACT, pulse=pulse, F=pulse(pulse.t2))]
             for t in pulse.substep_times(settings.substeps)[1:]:
-                states.append(sysm.advance(states[-1], t - states[-1].t))
+                states.append(system.advance(states[-1], t - states[-1].t))
             end = states[-1]
             attached = self.attach(end, s)
             trials[pulse] = states[1:]
             return ImpactOutcome(end.y1[s], end.y1d[s], end.u[s], end.ud[s], attached.F[s])
 
-        solution = match_impact(run, t2=at_t2.t, h=self.h, weight=float(sysm.weight[s]),
+        solution = match_impact(run, t2=at_t2.t, h=self.h, weight=float(system.weight[s]),
                                 impulse_guess=plastic_impulse, approach_velocity=approach,
                                 settings=settings)
         if solution.pulse not in trials:

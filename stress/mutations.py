@@ -43,6 +43,7 @@ TYRE = "tests/test_tyre.py"
 MODES = "tests/test_beam_modes.py"
 STATIC = "tests/test_static.py"
 ROUGH = "tests/test_roughness.py"
+MODAL = "tests/test_modal_bridge.py"
 
 BRIDGE = "vbi_kernels/bridge/modal.py"
 STEPPER = "vbi_kernels/common/steppers.py"
@@ -72,8 +73,8 @@ MUTATIONS = (
              "tolerance", "eq. 73 (contact force continuity after the pulse) accepted 10x looser",
              (IMPACT, MONO)),
     Mutation("monolithic-recontact-gap-10um", "master/solver.py",
-             "(lambda hh, s=s: sysm.advance(state, hh).gap[s])",
-             "(lambda hh, s=s: sysm.advance(state, hh).gap[s] - 1e-5)",
+             "(lambda hh, s=s: system.advance(state, hh).gap[s])",
+             "(lambda hh, s=s: system.advance(state, hh).gap[s] - 1e-5)",
              "tolerance", "re-contact located where the wheel is still 10 um above the deck",
              (IMPACT, MONO, f"{COSIM}::test_event_location_through_the_fmus")),
     Mutation("cosim-jacobi-is-gauss-seidel", "master/fmu_system.py",
@@ -300,21 +301,33 @@ MUTATIONS = (
              (COSIM,)),
 
     # ---- the FMU slaves -------------------------------------------------------------------------
-    Mutation("fmu-vehicle-flight-force-no-ramp", "fmus/vehicle/vbi_vehicle_fmu.py",
-             "self._step_free(dt, st.at_collocation(self.p_c, P))   # p_c: the force at the start",
-             "self._step_free(dt, st.at_collocation(P, P))   # p_c: the force at the start",
-             "coupling", "off the deck the wheel force jumps to its end value instead of a linear ramp",
-             (FMU_V, COSIM)),
-    Mutation("fmu-vehicle-substep-ramp-lag", "fmus/vehicle/vbi_vehicle_fmu.py",
+    Mutation("fmu-vehicle-flight-force-no-ramp", "vbi_kernels/vehicle/phases.py",
+             "P_tau = stepper.at_collocation(state.p_c, P1)    # p_c: the force at the start",
+             "P_tau = stepper.at_collocation(P1, P1)    # p_c: the force at the start",
+             "coupling", "off the deck the wheel force jumps to its end value instead of a linear ramp "
+             "(vehicle FMU and monolithic flight/impact/tyre wheels; Wilson only)",
+             (VEHICLE, FMU_V, COSIM)),
+    Mutation("fmu-vehicle-substep-ramp-lag", "vbi_kernels/vehicle/phases.py",
              "s = i / n",
              "s = (i - 1) / n",
              "off-by-one", "with substeps the inner surface samples lag one sub-step behind",
-             (FMU_V,)),
-    Mutation("fmu-bridge-on-deck-at-end", "fmus/bridge/vbi_bridge_fmu.py",
-             "on = self._on_deck(self._position(x0, v0, a0, s0 + 0.5 * hs))",
-             "on = self._on_deck(self._position(x0, v0, a0, s0 + hs))",
-             "index", "a wheel counts as on the deck by its sub-step end position, not the mid-point",
-             (FMU_B, COSIM, "tests/test_fmu_hosts.py::test_libcosim_agrees_with_monolithic_at_the_fine_step")),
+             (VEHICLE, FMU_V)),
+    Mutation("fmu-bridge-on-deck-at-end", BRIDGE,
+             "on = self.on_deck(travel(x0, v0, a0, s0 + 0.5 * hs))",
+             "on = self.on_deck(travel(x0, v0, a0, s0 + hs))",
+             "index", "a wheel counts as on the deck by its sub-step end position, not the mid-point "
+             "(ModalBridge.advance: the bridge FMU)",
+             (MODAL, FMU_B, COSIM, "tests/test_fmu_hosts.py::test_libcosim_agrees_with_monolithic_at_the_fine_step")),
+    Mutation("bridge-advance-load-at-step-end", BRIDGE,
+             "s_tau = s0 + theta * hs                            # the collocation time",
+             "s_tau = s0 + hs                            # the collocation time",
+             "coupling", "ModalBridge.advance loads the wheels at the (sub-)step end, not at the collocation time",
+             (MODAL, FMU_B)),
+    Mutation("bridge-advance-ramp-lag", BRIDGE,
+             "Fa = F0 + (F1 - F0) * (j / n)                      # F linear over the step",
+             "Fa = F0 + (F1 - F0) * ((j - 1) / n)                      # F linear over the step",
+             "off-by-one", "with substeps the force at each sub-step start lags one sub-step behind the ramp",
+             (MODAL, FMU_B)),
     Mutation("fmu-bridge-inputs-v-a-swapped", "fmus/bridge/vbi_bridge_fmu.py",
              'self._input_names = tuple(f"{q}_{i}" for q in ("x", "v", "a", "F") for i in range(1, self.n_axles + 1))',
              'self._input_names = tuple(f"{q}_{i}" for q in ("x", "a", "v", "F") for i in range(1, self.n_axles + 1))',

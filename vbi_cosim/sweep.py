@@ -13,8 +13,7 @@ natural frequency, L_ref its longest span), everything else as in the file.
 Execution: a pool of worker processes (``process``, default) or a dask.distributed cluster
 (``dask``).  A worker keeps one CosimSystem per (vehicle count, modal slots) and moves it
 from run to run with ``CosimSystem.reconfigure`` (fmi2Reset), so the FMUs are instantiated
-once per worker, not once per run (pythonfmu 0.7.0 leaks a sys.path entry and ~30 kB per
-instantiation).
+once per worker, not once per run (an instantiation leaks: docs/pitfalls.md).
 
 Files in ``--out DIR`` (``NAME`` is ``sweep`` for the CLI):
 
