@@ -21,7 +21,8 @@ from dataclasses import replace
 import numpy as np
 
 from vbi_kernels.bridge.modal import ModalBridge
-from vbi_kernels.vehicle.model import contact_force, step_contact, step_free
+from vbi_kernels.vehicle.phases import WheelState, contact_step, free_step
+from vbi_kernels.vehicle.tyre import tyre_force
 
 from .state import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
 
@@ -29,6 +30,7 @@ __all__ = ["CoupledSystem"]
 
 
 MAX_NEWTON, NEWTON_TOL = 50, 1e-12
+MOTION = ("y1", "y1d", "y1dd", "y2", "y2d", "y2dd")   # State's wheel and body motion
 
 
 class CoupledSystem:
@@ -150,17 +152,13 @@ class CoupledSystem:
 
         x1, v1, a1 = self.positions(t1), self.speed.speed(t1), self.speed.acceleration(t1)
         u, ud, udd = self.bridge.surface(q, qd, qdd, x1[X], v1, a1)
-        fleet_c = self.fleet.take(C)
-        y2, y2d, y2dd = step_contact(st, h, fleet_c, state.y2[C][:, None], state.y2d[C][:, None],
-                                     state.y2dd[C][:, None], st.at_collocation(state.y1[C][:, None], u[:nC]),
-                                     st.at_collocation(state.y1d[C][:, None], ud[:nC]))
-        cols = dict(q=q, qd=qd, qdd=qdd, u=u, ud=ud, udd=udd, y2=y2, y2d=y2d, y2dd=y2dd)
+        # the wheels in contact ride the surface from their start state (phases.contact_step),
+        # the tyre wheels carry their force linear to the unknown F_1 (phases.free_step)
+        wc = contact_step(st, h, self.fleet.take(C), self._wheels(state, C, True), u[:nC], ud[:nC], udd[:nC], self.g)
+        cols = dict(q=q, qd=qd, qdd=qdd, u=u, ud=ud, udd=udd, y2=wc.y2, y2d=wc.y2d, y2dd=wc.y2dd, pc=wc.p_c)
         if len(T):
-            Y, Yd, Ydd = (np.stack([getattr(state, a)[T], getattr(state, b)[T]], -1)[:, None, :]
-                          for a, b in (("y1", "y2"), ("y1d", "y2d"), ("y1dd", "y2dd")))
-            Y, Yd, Ydd = step_free(st, h, self.fleet.take(T), Y, Yd, Ydd,
-                                   st.at_collocation(state.F[T][:, None], F1[nC:nX]), self.g)
-            cols.update(TY=Y, TYd=Yd, TYdd=Ydd)
+            wt = free_step(st, h, self.fleet.take(T), self._wheels(state, T, True), F1[nC:nX], self.g)
+            cols.update({"T" + name: getattr(wt, name) for name in MOTION})
         F_x = self._interface(cols, C, T, scale)
         if nX:
             weights = F_x / scale
@@ -173,28 +171,21 @@ class CoupledSystem:
             def combine(arr):
                 return arr[..., 0]
 
-        out = {k: (combine(np.moveaxis(v, -1, -2)) if k.startswith("T") else combine(v)) for k, v in cols.items()}
-        new = {name: getattr(state, name).copy() for name in
-               ("y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "u", "ud", "F")}
+        out = {k: combine(v) for k, v in cols.items()}
+        new = {name: getattr(state, name).copy() for name in MOTION + ("u", "ud", "F")}
         new["u"][X], new["ud"][X] = out["u"], out["ud"]
         new["y1"][C], new["y1d"][C], new["y1dd"][C] = out["u"][:nC], out["ud"][:nC], out["udd"][:nC]
         new["y2"][C], new["y2d"][C], new["y2dd"][C] = out["y2"], out["y2d"], out["y2dd"]
-        if len(T):
-            for key, (a, b) in (("TY", ("y1", "y2")), ("TYd", ("y1d", "y2d")), ("TYdd", ("y1dd", "y2dd"))):
-                new[a][T], new[b][T] = out[key][:, 0], out[key][:, 1]
+        for name in MOTION if len(T) else ():
+            new[name][T] = out["T" + name]
         new["F"][X] = F_x
 
         if len(A):  # wheels off the deck: flight (P = 0) or the impact pulse
-            P0 = state.F[A]
-            Y = np.stack([state.y1[A], state.y2[A]], -1)
-            Yd = np.stack([state.y1d[A], state.y2d[A]], -1)
-            Ydd = np.stack([state.y1dd[A], state.y2dd[A]], -1)
-            Y, Yd, Ydd = step_free(st, h, self.fleet.take(A), Y, Yd, Ydd, st.at_collocation(P0, P1), self.g)
-            new["y1"][A], new["y2"][A] = Y[:, 0], Y[:, 1]
-            new["y1d"][A], new["y2d"][A] = Yd[:, 0], Yd[:, 1]
-            new["y1dd"][A], new["y2dd"][A] = Ydd[:, 0], Ydd[:, 1]
+            wa = free_step(st, h, self.fleet.take(A), self._wheels(state, A), P1, self.g)
+            for name in MOTION:
+                new[name][A] = getattr(wa, name)
             new["u"][A], new["ud"][A], _ = self.bridge.surface(out["q"], out["qd"], out["qdd"], x1[A], v1, a1)
-            new["F"][A] = P1
+            new["F"][A] = wa.p_c
         return replace(state, t=t1, q=out["q"], qd=out["qd"], qdd=out["qdd"], **new)
 
     def _interface(self, cols, C, T, scale):
@@ -203,8 +194,7 @@ class CoupledSystem:
         nC, nX = len(C), len(C) + len(T)
         if nX == 0:
             return np.zeros(0)
-        fleet_c = self.fleet.take(C)
-        pc = contact_force(fleet_c.M1[:, None], fleet_c.M2[:, None], cols["udd"][:nC], cols["y2dd"], self.g)
+        pc = cols["pc"]                       # eq. 1 of each column (phases.contact_step)
 
         def affine(arr):                      # value at F = 0 and d(value)/dF
             arr = np.broadcast_to(arr, arr.shape[:-1] + (1 + nX,))
@@ -213,10 +203,9 @@ class CoupledSystem:
         pc0, dpc = affine(pc)
         if not len(T):
             return np.linalg.solve(np.eye(nC) - dpc, pc0)
-        from vbi_kernels.vehicle.tyre import tyre_force
 
-        e0, de = affine(cols["u"][nC:] - cols["TY"][..., 0])
-        ed0, ded = affine(cols["ud"][nC:] - cols["TYd"][..., 0])
+        e0, de = affine(cols["u"][nC:] - cols["Ty1"])
+        ed0, ded = affine(cols["ud"][nC:] - cols["Ty1d"])
         weight_t = self.weight[T]
         F = np.concatenate([pc0, weight_t])
         for _ in range(MAX_NEWTON):
@@ -229,6 +218,12 @@ class CoupledSystem:
             F = F - np.linalg.solve(jac, residual)
         raise RuntimeError(f"tyre contact forces did not converge in {MAX_NEWTON} Newton iterations "
                            f"(residual {np.max(np.abs(residual)):.3g} N)")
+
+    @staticmethod
+    def _wheels(state: State, idx, column=False) -> WheelState:
+        """The wheels ``idx`` of ``state`` (their force F as p_c), with one batch column if ``column``."""
+        return WheelState(*(getattr(state, name)[idx][:, None] if column else getattr(state, name)[idx]
+                            for name in MOTION + ("F",)))
 
     # -- impacts -----------------------------------------------------------------------
     def plastic_impulses(self, state: State, s: int):

@@ -18,6 +18,7 @@ from vbi_kernels.bridge.roughness import Harmonic, Smooth
 from vbi_kernels.common.steppers import make_stepper
 from vbi_kernels.vehicle.kinematics import SpeedLaw
 from vbi_kernels.vehicle.model import GRAVITY, Fleet, Vehicle
+from vbi_kernels.vehicle.phases import CONTACT_MODELS
 
 from .impact import ImpactSettings
 from .monolithic import CoupledSystem
@@ -26,7 +27,6 @@ __all__ = ["Scenario", "paper_scenario", "PRESETS", "RECONTACT", "CONTACT_MODELS
            "MAX_MODES", "steps_for_macro_step", "fundamental_frequency", "speed_from_alpha"]
 
 RECONTACT = ("ignore", "no-impact", "impact", "plastic")
-CONTACT_MODELS = ("rigid", "compliant")
 PRESETS = ("paper-smooth", "paper-rough")
 
 # Physical defaults of the paper presets (the paper gives only ratios).

@@ -4,7 +4,7 @@ import pytest
 
 from vbi_kernels.common.errors import ParameterError
 from vbi_kernels.common.steppers import Stepper
-from vbi_kernels.vehicle.tyre import TYRE_LAWS, Tyre, step_compliant, step_compliant_ends, tyre_force
+from vbi_kernels.vehicle.tyre import TYRE_LAWS, Tyre, step_compliant_ends, tyre_force
 from vbi_kernels.vehicle.model import Fleet, Vehicle, free_flight_exact, step_contact, step_free
 
 G = 9.81
@@ -74,36 +74,29 @@ def test_bad_tyre_parameters_are_named(kwargs, field):
 
 
 # -- the step ------------------------------------------------------------------------------
-FORMS = ("ends", "collocation")
+def advance(stepper, h, fleet, tyre, Y, Yd, Ydd, F0, end):
+    """One step; ``end`` = (u, u') at t + h (the tyre force linear from F0 to its end value)."""
+    return step_compliant_ends(stepper, h, fleet, tyre, Y, Yd, Ydd, F0, *map(np.atleast_1d, end), G)
 
 
-def advance(form, stepper, h, fleet, tyre, Y, Yd, Ydd, F0, start, end):
-    """One step of either discrete form; ``start``, ``end`` = (u, u') at t and t + h."""
-    if form == "ends":
-        return step_compliant_ends(stepper, h, fleet, tyre, Y, Yd, Ydd, F0, *map(np.atleast_1d, end), G)
-    colloc = [np.atleast_1d(e if h == 0 else stepper.at_collocation(a, e)) for a, e in zip(start, end)]
-    return step_compliant(stepper, h, fleet, tyre, Y, Yd, Ydd, *colloc, G)
-
-
-def at_rest_on(form, u, ud, stepper, tyre, fleet=FLEET):
+def at_rest_on(u, ud, stepper, tyre, fleet=FLEET):
     """Static equilibrium on the surface (y1 = y2 = u, y1' = u'), consistent accelerations."""
     n = fleet.n
     Y = np.column_stack([np.broadcast_to(u, n), np.broadcast_to(u, n)]).astype(float)
     Yd = np.column_stack([np.broadcast_to(ud, n), np.zeros(n)]).astype(float)
     surf = (np.broadcast_to(u, n), np.broadcast_to(ud, n))
-    return advance(form, stepper.consistent, 0.0, fleet, tyre, Y, Yd, np.zeros_like(Y), np.zeros(n), surf, surf)
+    return advance(stepper.consistent, 0.0, fleet, tyre, Y, Yd, np.zeros_like(Y), np.zeros(n), surf)
 
 
-@pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize("law", TYRE_LAWS)
 @pytest.mark.parametrize("stepper", STEPPERS, ids=IDS)
-def test_static_equilibrium_is_kept(stepper, law, form):
+def test_static_equilibrium_is_kept(stepper, law):
     tyre = Tyre(law, 1e9, 5e4)
-    Y, Yd, Ydd, F = at_rest_on(form, 0.0, 0.0, stepper, tyre)
+    Y, Yd, Ydd, F = at_rest_on(0.0, 0.0, stepper, tyre)
     assert np.array_equal(Ydd, np.zeros((1, 2))) and F[0] == W
     still = (np.zeros(1), np.zeros(1))
     for _ in range(200):
-        Y, Yd, Ydd, F = advance(form, stepper, 1e-3, FLEET, tyre, Y, Yd, Ydd, F, still, still)
+        Y, Yd, Ydd, F = advance(stepper, 1e-3, FLEET, tyre, Y, Yd, Ydd, F, still)
         assert F[0] == W
     assert np.array_equal(Y, np.zeros((1, 2))) and np.array_equal(Yd, np.zeros((1, 2)))
 
@@ -113,16 +106,16 @@ def surface(t, A=0.002, w=30.0):
     return A * np.sin(w * t), A * w * np.cos(w * t), -A * w * w * np.sin(w * t)
 
 
-def compliant_vs_rigid(form, stepper, tyre, h=1e-3, n=400):
+def compliant_vs_rigid(stepper, tyre, h=1e-3, n=400):
     """Max |y2 - y2_rigid| / max |y2_rigid| with the same surface history."""
     u0, ud0, _ = surface(0.0)
-    Y, Yd, Ydd, F = at_rest_on(form, u0, ud0, stepper, tyre)
+    Y, Yd, Ydd, F = at_rest_on(u0, ud0, stepper, tyre)
     y2, y2d = np.array([u0]), np.zeros(1)
     y2dd = step_contact(stepper.consistent, 0.0, FLEET, y2, y2d, np.zeros(1), np.array([u0]), np.array([ud0]))[2]
     err = ref = 0.0
     for i in range(n):
         (a, ad, _), (b, bd, _) = surface(i * h), surface((i + 1) * h)
-        Y, Yd, Ydd, F = advance(form, stepper, h, FLEET, tyre, Y, Yd, Ydd, F, (a, ad), (b, bd))
+        Y, Yd, Ydd, F = advance(stepper, h, FLEET, tyre, Y, Yd, Ydd, F, (b, bd))
         u_tau, ud_tau = np.array([stepper.at_collocation(a, b)]), np.array([stepper.at_collocation(ad, bd)])
         y2, y2d, y2dd = step_contact(stepper, h, FLEET, y2, y2d, y2dd, u_tau, ud_tau)
         assert F[0] > 0
@@ -130,25 +123,22 @@ def compliant_vs_rigid(form, stepper, tyre, h=1e-3, n=400):
     return err / ref
 
 
-@pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize("stepper", STEPPERS, ids=IDS)
-def test_stiff_linear_tyre_converges_to_rigid_contact(stepper, form):
-    errors = [compliant_vs_rigid(form, stepper, Tyre("linear", kt, 0.0)) for kt in (1e9, 1e10, 1e11)]
+def test_stiff_linear_tyre_converges_to_rigid_contact(stepper):
+    errors = [compliant_vs_rigid(stepper, Tyre("linear", kt, 0.0)) for kt in (1e9, 1e10, 1e11)]
     assert errors[0] > 1e-3                              # the tyre does matter when soft
     assert errors[1] < errors[0] / 5 and errors[2] < errors[1] / 5   # ~ 1/k_t
     assert errors[2] < 1e-3
 
 
-@pytest.mark.parametrize("form", FORMS)
-def test_stiff_hertz_tyre_converges_to_rigid_contact(form):
-    errors = [compliant_vs_rigid(form, Stepper.wilson(1.4), Tyre("hertz", kt, 0.0)) for kt in (1e10, 1e12)]
+def test_stiff_hertz_tyre_converges_to_rigid_contact():
+    errors = [compliant_vs_rigid(Stepper.wilson(1.4), Tyre("hertz", kt, 0.0)) for kt in (1e10, 1e12)]
     assert errors[1] < errors[0] / 5 and errors[1] < 5e-3
 
 
-@pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize("law", TYRE_LAWS)
 @pytest.mark.parametrize("stepper", STEPPERS, ids=IDS)
-def test_lift_off_gives_exactly_zero_force_and_free_flight(stepper, law, form):
+def test_lift_off_gives_exactly_zero_force_and_free_flight(stepper, law):
     """The deck falls away at 10 g from under a wheel whose tyre is just unloaded."""
     tyre = Tyre(law, 1e9, 2e5)
     ds = float(tyre.static_deflection(W))
@@ -158,13 +148,13 @@ def test_lift_off_gives_exactly_zero_force_and_free_flight(stepper, law, form):
         return -ds - 1e-4 - 0.5 * drop * t * t, -drop * t
 
     Y, Yd = np.zeros((1, 2)), np.zeros((1, 2))
-    Y, Yd, Ydd, F = advance(form, stepper, 0.0, FLEET, tyre, Y, Yd, Yd, np.zeros(1), deck(0.0), deck(0.0))
+    Y, Yd, Ydd, F = advance(stepper, 0.0, FLEET, tyre, Y, Yd, Yd, np.zeros(1), deck(0.0))
     assert F[0] == 0.0
     Yf, Ydf, Yddf = Y, Yd, step_free(stepper, 0.0, FLEET, Y, Yd, Yd, np.zeros(1), G)[2]
     assert np.array_equal(Ydd, Yddf)
     h, n = 1e-3, 300
     for i in range(n):
-        Y, Yd, Ydd, F = advance(form, stepper, h, FLEET, tyre, Y, Yd, Ydd, F, deck(i * h), deck((i + 1) * h))
+        Y, Yd, Ydd, F = advance(stepper, h, FLEET, tyre, Y, Yd, Ydd, F, deck((i + 1) * h))
         Yf, Ydf, Yddf = step_free(stepper, h, FLEET, Yf, Ydf, Yddf, np.zeros(1), G)
         assert F[0] == 0.0
         assert np.array_equal(Y, Yf) and np.array_equal(Yd, Ydf) and np.array_equal(Ydd, Yddf)
@@ -173,7 +163,7 @@ def test_lift_off_gives_exactly_zero_force_and_free_flight(stepper, law, form):
     assert Y[0] == pytest.approx([y1, y2], rel=2e-3)
 
 
-def bounce_energy_error(form, tyre, n, T=0.3, H=0.05):
+def bounce_energy_error(tyre, n, T=0.3, H=0.05):
     """Drop from H on a rigid still deck, undamped vehicle and tyre, Newmark; the largest
     departure of the total energy from its initial value (relative) and the lift-offs."""
     veh = Vehicle(M1=VEH.M1, M2=VEH.M2, k=VEH.k, c=0.0)
@@ -192,29 +182,27 @@ def bounce_energy_error(form, tyre, n, T=0.3, H=0.05):
             + 0.5 * veh.k * (y2 - y1) ** 2 + tyre_pot
 
     Y, Yd, still = np.full((1, 2), H), np.zeros((1, 2)), (np.zeros(1), np.zeros(1))
-    Y, Yd, Ydd, F = advance(form, st.consistent, 0.0, fleet, tyre, Y, Yd, Yd, np.zeros(1), still, still)
+    Y, Yd, Ydd, F = advance(st.consistent, 0.0, fleet, tyre, Y, Yd, Yd, np.zeros(1), still)
     E0, worst, loaded = energy(Y, Yd), 0.0, []
     for _ in range(n):
-        Y, Yd, Ydd, F = advance(form, st, h, fleet, tyre, Y, Yd, Ydd, F, still, still)
+        Y, Yd, Ydd, F = advance(st, h, fleet, tyre, Y, Yd, Ydd, F, still)
         worst = max(worst, abs(energy(Y, Yd) - E0))
         loaded.append(F[0] > 0)
     lift_offs = np.count_nonzero(np.diff(np.array(loaded, dtype=int)) == -1)
     return worst / abs(E0), lift_offs
 
 
-@pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize("tyre", [Tyre("linear", 1e9), Tyre("hertz", 1e10)], ids=TYRE_LAWS)
-def test_undamped_bounce_conserves_energy(tyre, form):
-    coarse, lifts = bounce_energy_error(form, tyre, 1000)
-    fine, lifts_fine = bounce_energy_error(form, tyre, 2000)
+def test_undamped_bounce_conserves_energy(tyre):
+    coarse, lifts = bounce_energy_error(tyre, 1000)
+    fine, lifts_fine = bounce_energy_error(tyre, 2000)
     assert lifts >= 1 and lifts_fine >= 1                   # it does rebound
     assert fine < coarse / 3                                # integrator accuracy, ~h^2
     assert fine < 5e-4
 
 
-@pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize("law", TYRE_LAWS)
-def test_vectorised_over_wheels(law, form):
+def test_vectorised_over_wheels(law):
     vehicles = [VEH, Vehicle(3e3, 2e4, 8e5, 1e4), Vehicle(1e4, 4e4, 2e6, 0.0), Vehicle(1e4, 4e4, 2e6, 0.0)]
     fleet = Fleet.of(vehicles)
     tyre = Tyre(law, 2e9, 3e4)
@@ -223,30 +211,14 @@ def test_vectorised_over_wheels(law, form):
     Y, Yd, Ydd = rng.normal(0, 1e-4, (4, 2)), rng.normal(0, 1e-3, (4, 2)), rng.normal(0, 0.1, (4, 2))
     start = (Y[:, 0] + rng.normal(0, 1e-5, 4), Yd[:, 0] + rng.normal(0, 1e-4, 4))
     end = (start[0] + rng.normal(0, 1e-5, 4), start[1] + rng.normal(0, 1e-4, 4))
-    start[0][3] = end[0][3] = Y[3, 0] - 0.05                # this one is off the deck
+    end[0][3] = Y[3, 0] - 0.05                              # this one is off the deck
     F0 = fleet.weight(G) * np.array([1.0, 0.9, 1.1, 0.0])
-    out = advance(form, st, 2e-3, fleet, tyre, Y, Yd, Ydd, F0, start, end)
+    out = advance(st, 2e-3, fleet, tyre, Y, Yd, Ydd, F0, end)
     assert out[3][3] == 0.0 and np.all(out[3][:3] > 0)
     for s in range(4):
-        one = advance(form, st, 2e-3, fleet.take([s]), tyre, Y[[s]], Yd[[s]], Ydd[[s]], F0[[s]],
-                      (start[0][[s]], start[1][[s]]), (end[0][[s]], end[1][[s]]))
+        one = advance(st, 2e-3, fleet.take([s]), tyre, Y[[s]], Yd[[s]], Ydd[[s]], F0[[s]], (end[0][[s]], end[1][[s]]))
         for a, b in zip(out, one):
             assert a[s] == pytest.approx(b[0], rel=1e-12, abs=1e-300)
-
-
-@pytest.mark.parametrize("law", TYRE_LAWS)
-def test_collocation_form_takes_the_force_at_the_collocation_state(law):
-    st, h, tyre = Stepper.wilson(1.4), 2e-3, Tyre(law, 5e9, 1e5)
-    Y, Yd, Ydd = np.array([[1e-3, -2e-3]]), np.array([[0.02, -0.01]]), np.array([[1.5, -0.3]])
-    u_tau, ud_tau = np.array([1.2e-3]), np.array([0.01])
-    Y1, Yd1, Ydd1, F = step_compliant(st, h, FLEET, tyre, Y, Yd, Ydd, u_tau, ud_tau, G)
-    tau = st.theta * h
-    a_tau = Ydd + (Ydd1 - Ydd) * st.theta                   # linear acceleration over [t, t + tau]
-    y_tau = Y + tau * Yd + tau**2 * (Ydd / 3 + a_tau / 6)
-    yd_tau = Yd + tau * (Ydd + a_tau) / 2
-    expect = tyre_force(tyre, W, u_tau - y_tau[:, 0], ud_tau - yd_tau[:, 0])[0]
-    assert F == pytest.approx(expect, rel=1e-10)
-    assert F[0] > 0.5 * W
 
 
 @pytest.mark.parametrize("law", TYRE_LAWS)
@@ -260,6 +232,3 @@ def test_ends_form_takes_the_force_of_the_end_state_linear_in_between(stepper, l
     assert F1[0] > 0.5 * W
     same = step_free(stepper, h, FLEET, Y, Yd, Ydd, stepper.at_collocation(F0, F1), G)
     assert all(np.array_equal(a, b) for a, b in zip((Y1, Yd1, Ydd1), same))
-    if stepper.theta == 1.0:                                # Newmark: the two forms coincide
-        other = step_compliant(stepper, h, FLEET, tyre, Y, Yd, Ydd, u1, ud1, G)
-        assert other[0] == pytest.approx(Y1, rel=1e-12) and other[3] == pytest.approx(F1, rel=1e-10)

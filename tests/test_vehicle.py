@@ -223,3 +223,141 @@ def test_speed_law():
     assert exc.value.field == "a"
     with pytest.raises(ParameterError):
         SpeedLaw(0.0)
+
+
+# --- the phase steps (vbi_kernels.vehicle.phases): what the vehicle FMU and master.monolithic step ---
+
+from vbi_kernels.vehicle.phases import (COMPLIANT, CONTACT, FLIGHT, IMPACT, Inputs, WheelState,  # noqa: E402
+                                        communication_step, contact_step, initial_state, phase_step,
+                                        wheel_outputs)
+from vbi_kernels.vehicle.tyre import Tyre  # noqa: E402
+
+FLEET1 = Fleet.of([VEH])
+TYRE = Tyre("hertz", 3e10, 1e5, 1.5)
+
+
+@pytest.mark.parametrize("stepper", [Stepper.wilson(1.4), Stepper.newmark()], ids=["wilson", "newmark"])
+def test_flight_in_substeps_matches_the_closed_form_at_order_two(stepper):
+    """FLIGHT over one communication step of 0.3 s in n substeps, from the equilibrium state a
+    flight starts in (initial_state), against free_flight_exact: order 2 (fitted over
+    n = 50 .. 400), p_c exactly 0, the gap y1 - u."""
+    y1d0, T = 0.2, 0.3
+    start = Inputs(0.0, y1d0, 0.0)
+    s0 = initial_state(stepper, FLEET1, FLIGHT, start, g=G)
+    pull = -VEH.c * y1d0                       # the damper, stretched at y1' = 0.2 m/s
+    assert s0.floats() == pytest.approx(dict(y1=0.0, y1d=y1d0, y1dd=(pull - WEIGHT) / VEH.M1, y2=0.0, y2d=0.0,
+                                             y2dd=-pull / VEH.M2, p_c=0.0), rel=1e-12, abs=1e-12)
+    exact = np.array(free_flight_exact(VEH, T, 0.0, y1d0, 0.0, 0.0, g=G))
+    counts, err = np.array([50, 100, 200, 400]), []
+    for n in counts:
+        end = communication_step(stepper, T, FLEET1, FLIGHT, s0, start, Inputs(-1.0, 0.0, 0.0), n, g=G)
+        out = wheel_outputs(FLIGHT, end, -1.0)
+        assert out["p_c"] == 0.0 and out["in_contact"] == 0 and out["gap"] == out["y1"] + 1.0
+        err.append(np.max(np.abs([out["y1"], out["y2"]] - exact)))
+    order = np.polyfit(np.log(1.0 / counts), np.log(err), 1)[0]
+    assert 1.9 < order < 2.1, err
+    assert err[-1] < 1e-4 * np.max(np.abs(exact))
+
+
+@pytest.mark.parametrize("stepper", [Stepper.wilson(1.4), Stepper.newmark()], ids=["wilson", "newmark"])
+def test_impact_force_ramps_linearly_over_the_step(stepper):
+    """IMPACT over one communication step of T = 0.05 .. 0.2 s in n substeps, P ramped from
+    0.3 W to 1.1 W and starting from p_c = 0.3 W, against solve_ivp on eqs. 51/59 with that
+    P(t) written here: order 2 (fitted 2.02 Wilson, 2.00 Newmark over n = 25 .. 200; at 200
+    the largest error is 6.1e-5, 2.7e-5 of the motion).  With Wilson, a force held at its end
+    value over each substep would be order 1 (4.9e-3 at 200)."""
+    from scipy.integrate import solve_ivp
+
+    P0, P1 = 0.3 * WEIGHT, 1.1 * WEIGHT
+    s0 = initial_state(stepper, FLEET1, IMPACT, Inputs(0.0, 0.0, 0.0, P0), g=G)
+    assert s0.floats()["p_c"] == P0
+    assert s0.floats()["y1dd"] == pytest.approx((P0 - WEIGHT) / VEH.M1, rel=1e-12)
+    exact = {}
+    for T in (0.05, 0.1, 0.15, 0.2):
+        def rhs(t, z, T=T):
+            y1, y1d, y2, y2d = z
+            pull = VEH.c * (y2d - y1d) + VEH.k * (y2 - y1)
+            return [y1d, (pull - WEIGHT + P0 + (P1 - P0) * t / T) / VEH.M1, y2d, -pull / VEH.M2]
+
+        sol = solve_ivp(rhs, (0.0, T), [0.0, 0.0, 0.0, 0.0], rtol=1e-12, atol=1e-15, method="DOP853")
+        exact[T] = sol.y[[0, 2], -1]
+    counts, err = np.array([25, 50, 100, 200]), []
+    for n in counts:
+        worst = 0.0
+        for T, ref in exact.items():
+            end = communication_step(stepper, T, FLEET1, IMPACT, s0, Inputs(0.0, 0.0, 0.0, P0),
+                                     Inputs(0.0, 0.0, 0.0, P1), n, g=G).floats()
+            assert end["p_c"] == P1
+            worst = max(worst, np.max(np.abs([end["y1"], end["y2"]] - ref)) / np.max(np.abs(ref)))
+        err.append(worst)
+    order = np.polyfit(np.log(1.0 / counts), np.log(err), 1)[0]
+    assert 1.9 < order < 2.1, err
+    assert err[-1] < 1e-4, err
+
+
+def test_contact_step_force_is_eq_1_and_the_body_balance():
+    """CONTACT (Newmark: eq. 34 holds at the step's end): re-attached from a flight state, the
+    wheel ends on the surface, p_c is eq. 1 written here and equals the wheel's balance
+    M1 u'' + (M1+M2) g - [c (y2' - u') + k (y2 - u)]; in batch columns (N, K) as one column
+    each."""
+    st = Stepper.newmark()
+    flying = WheelState.one(2e-3, -0.1, -WEIGHT / VEH.M1, 1e-3, 0.05, 0.4, 0.0)
+    u1, ud1, udd1 = 1.5e-3, 0.03, -2.0
+    end = contact_step(st, 2e-3, FLEET1, flying, u1, ud1, udd1, G).floats()
+    assert (end["y1"], end["y1d"], end["y1dd"]) == (u1, ud1, udd1)
+    assert end["p_c"] == pytest.approx(WEIGHT + VEH.M1 * udd1 + VEH.M2 * end["y2dd"], rel=1e-14)
+    balance = VEH.M1 * udd1 + WEIGHT - (VEH.c * (end["y2d"] - ud1) + VEH.k * (end["y2"] - u1))
+    assert end["p_c"] == pytest.approx(balance, rel=1e-12)
+    assert abs(end["p_c"] - WEIGHT) > 0.01 * WEIGHT          # the dynamics matter here
+    # batch columns: three surfaces at once, each as its own one-column step
+    us = np.array([[u1, 0.0, -1e-3]])
+    cols = WheelState(*(np.array([[v]]) for v in (2e-3, -0.1, -WEIGHT / VEH.M1, 1e-3, 0.05, 0.4, 0.0)))
+    many = contact_step(st, 2e-3, FLEET1, cols, us, 10 * us, 1e3 * us, G)
+    for j in range(3):
+        one = contact_step(st, 2e-3, FLEET1, flying, us[0, j], 10 * us[0, j], 1e3 * us[0, j], G).floats()
+        assert [getattr(many, n)[0, j] for n in one] == pytest.approx(list(one.values()), rel=1e-14, abs=1e-300)
+
+
+@pytest.mark.parametrize("phase", [CONTACT, FLIGHT, IMPACT, COMPLIANT])
+@pytest.mark.parametrize("stepper", [Stepper.wilson(1.4), Stepper.newmark()], ids=["wilson", "newmark"])
+def test_substeps_are_single_steps_with_the_inputs_ramped(stepper, phase):
+    """communication_step with substeps = 5 is 5 phase steps of h/5 with the inputs at
+    i/5 of the way from the step's start values to its end values (the last exactly the end)."""
+    n, h = 5, 4e-3
+    start, end = Inputs(1e-3, 0.04, 0.5, 2e5), Inputs(-2e-3, -0.03, 3.0, 9e5)
+    s0 = initial_state(stepper, FLEET1, phase, start, TYRE, G)
+    whole = communication_step(stepper, h, FLEET1, phase, s0, start, end, n, TYRE, G).floats()
+    s = s0
+    for i in range(1, n + 1):
+        at = Inputs(*(a + i / n * (b - a) for a, b in zip(start, end))) if i < n else end
+        s = phase_step(stepper, h / n, FLEET1, phase, s, at, TYRE, G)
+    assert whole == s.floats()
+    one = communication_step(stepper, h, FLEET1, phase, s0, start, end, 1, TYRE, G).floats()
+    assert one == phase_step(stepper, h, FLEET1, phase, s0, end, TYRE, G).floats()
+    assert one != whole                                       # the substeps do something
+    if phase == CONTACT:
+        assert (whole["y1"], whole["y1d"], whole["y1dd"]) == end[:3]
+    if phase in (FLIGHT, IMPACT):
+        assert whole["p_c"] == (end.P if phase == IMPACT else 0.0)
+
+
+@pytest.mark.parametrize("stepper", [Stepper.wilson(1.4), Stepper.newmark()], ids=["wilson", "newmark"])
+def test_initial_states_are_static_equilibrium(stepper):
+    """At rest on a still deck: in contact and on the tyre p_c = W and nothing accelerates;
+    in an impact phase with P = W likewise; in flight the wheel falls at W/M1."""
+    rest = Inputs(0.0, 0.0, 0.0, WEIGHT)
+    for phase in (CONTACT, IMPACT, COMPLIANT):
+        s = initial_state(stepper, FLEET1, phase, rest, TYRE, G).floats()
+        assert s == pytest.approx(dict(y1=0.0, y1d=0.0, y1dd=0.0, y2=0.0, y2d=0.0, y2dd=0.0, p_c=WEIGHT),
+                                  abs=1e-9), phase
+        assert wheel_outputs(phase, initial_state(stepper, FLEET1, phase, rest, TYRE, G), 0.0)["in_contact"] == \
+            (0 if phase == IMPACT else 1)
+    # on a moving deck the body's acceleration is eq. 34's, the wheel's the surface's
+    s = initial_state(stepper, FLEET1, CONTACT, Inputs(2e-3, 0.05, -1.0), g=G).floats()
+    assert (s["y1"], s["y1d"], s["y1dd"], s["y2"], s["y2d"]) == (2e-3, 0.05, -1.0, 2e-3, 0.0)
+    assert s["y2dd"] == pytest.approx(VEH.c * 0.05 / VEH.M2, rel=1e-12)
+    assert s["p_c"] == pytest.approx(WEIGHT - VEH.M1 + VEH.M2 * s["y2dd"], rel=1e-12)
+    s = initial_state(stepper, FLEET1, FLIGHT, rest, g=G).floats()
+    assert s["y1dd"] == pytest.approx(-WEIGHT / VEH.M1, rel=1e-12) and s["p_c"] == 0.0
+    with pytest.raises(ValueError, match="phase 4"):
+        phase_step(stepper, 1e-3, FLEET1, 4, WheelState.one(*[0.0] * 7), rest)

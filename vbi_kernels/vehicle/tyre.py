@@ -1,6 +1,6 @@
 """Compliant unilateral contact: the wheel (unsprung M1) rests on the deck through a tyre.
 
-Equilibrium co-ordinates as in ``vehicle.py`` (docs/readings.md, Equilibrium co-ordinates).
+Equilibrium co-ordinates as in ``model.py`` (docs/readings.md, Equilibrium co-ordinates).
 With ``u`` the deck surface under the wheel, the tyre's compression relative to the static
 state is ``e = u - y1`` (m) and its total deflection ``delta = delta_s + e``, where ``delta_s``
 is the static deflection under the axle load W = (M1+M2) g.  The tyre force F (N, upward on the
@@ -17,20 +17,16 @@ With the tyre, wheel and body obey (eqs. 51/59 with the tyre force in place of P
     M1 y1'' - c (y2'-y1') - k (y2-y1) = -W + F(u - y1, u' - y1'),
     M2 y2'' + c (y2'-y1') + k (y2-y1) = 0.
 
-Two discrete forms, both implicit in the tyre force:
-
-* ``step_compliant_ends`` (what master.coupled and the vehicle FMU use): the tyre force is
-  an interface quantity that varies linearly over the step between its end values, as the
-  bridge sees it (F_tau = F0 + theta (F1 - F0)); the end value is the tyre force of the end
-  state, F1 = F(u1 - y1(t+h), u1' - y1'(t+h)).  Wheel and deck then feel the same force.
-* ``step_compliant``: the tyre force taken at the collocation time, F_tau = F(u_tau -
-  y1(tau), u_tau' - y1'(tau)), like a nonlinear spring inside the equations of motion.
-
-For Newmark (theta = 1) the two coincide; for Wilson they differ at O(h^2).  In both the
-force acts on y1 only and the step is affine in it, so the implicit equation reduces
-exactly to one monotone scalar equation per wheel (its Schur complement), solved by a
-bracketed Newton iteration; the step is then the stepper's own linear step with that
-force, so a wheel whose tyre force is 0 moves bit for bit as ``vehicle.step_free``.
+The discrete form, ``step_compliant_ends`` (what the vehicle FMU steps, through
+``phases.compliant_step``; master.monolithic solves the same equations jointly with the
+bridge): the tyre force is an interface quantity that varies linearly over the step between
+its end values, as the bridge sees it (F_tau = F0 + theta (F1 - F0)); the end value is the
+tyre force of the end state, F1 = F(u1 - y1(t+h), u1' - y1'(t+h)).  Wheel and deck then
+feel the same force.  The force acts on y1 only and the step is affine in it, so the
+implicit equation reduces exactly to one monotone scalar equation per wheel (its Schur
+complement), solved by a bracketed Newton iteration; the step is then the stepper's own
+linear step with that force, so a wheel whose tyre force is 0 moves bit for bit as
+``model.step_free``.
 """
 from __future__ import annotations
 
@@ -41,7 +37,7 @@ import numpy as np
 from ..common.errors import ParameterError, check_nonnegative, check_positive
 from .model import GRAVITY, free_matrices, step_free
 
-__all__ = ["TYRE_LAWS", "Tyre", "tyre_force", "step_compliant", "step_compliant_ends"]
+__all__ = ["TYRE_LAWS", "Tyre", "tyre_force", "step_compliant_ends"]
 
 TYRE_LAWS = ("linear", "hertz")
 NEWTON_RTOL = 1e-13      # on the tyre force, relative to the axle load
@@ -112,50 +108,9 @@ def tyre_force(tyre: Tyre, weight, e, e_dot):
     return F, dF_de, dF_dedot
 
 
-def step_compliant(stepper, h, fleet, tyre, Y, Yd, Ydd, u_tau, ud_tau, g=GRAVITY):
-    """Wheels on tyres and bodies over one step; returns (Y, Yd, Ydd, F_tau).
-
-    Parameters
-    ----------
-    stepper : Stepper;  h : step (s), >= 0 (0: an instant, see Stepper.step)
-    fleet : Fleet of N vehicles;  tyre : Tyre
-    Y, Yd, Ydd : (N, 2) arrays of (y1, y2) (m), their rates (m/s) and accelerations (m/s^2)
-        at the start of the step
-    u_tau, ud_tau : (N,) deck surface under each wheel (m) and its total rate (m/s) at the
-        collocation time t + theta h (at t when h = 0)
-    g : gravity (m/s^2)
-
-    Returns the state at t + h and F_tau (N,), the tyre force at the collocation time that
-    the step used (>= 0; exactly 0 where the tyre is unloaded).
-    """
-    M, C, K = free_matrices(fleet)
-    W = fleet.weight(g)
-    Y, Yd, Ydd = (np.asarray(a, dtype=float) for a in (Y, Yd, Ydd))
-    u_tau, ud_tau = np.asarray(u_tau, dtype=float), np.asarray(ud_tau, dtype=float)
-    beta, gamma, tau = stepper.beta, stepper.gamma, stepper.theta * h
-    # the stepper's predictors and effective matrix (see Stepper.step)
-    x_pred = Y + tau * Yd + (0.5 - beta) * tau * tau * Ydd
-    v_pred = Yd + (1.0 - gamma) * tau * Ydd
-    gain_c, gain_k = gamma * tau, beta * tau * tau
-    S = M + gain_c * C + gain_k * K
-    # unknown G = F - W, the tyre force beyond the static load: the wheel's load is then G
-    rhs = -(np.einsum("nij,nj->ni", C, v_pred) + np.einsum("nij,nj->ni", K, x_pred))
-    unit = np.zeros_like(rhs)
-    unit[:, 0] = 1.0
-    sol = np.linalg.solve(S, np.stack([rhs, unit], -1))          # (N, 2, 2)
-    a0, s = sol[:, 0, 0], sol[:, 0, 1]                           # y1''(tau) = a0 + s G
-    e0 = u_tau - (x_pred[:, 0] + gain_k * a0)                    # e(tau) = e0 - de G
-    ed0 = ud_tau - (v_pred[:, 0] + gain_c * a0)                  # e'(tau) = ed0 - ded G
-    G = _solve_excess_force(tyre, W, e0, gain_k * s, ed0, gain_c * s)
-    f_tau = np.zeros_like(Y)
-    f_tau[:, 0] = G
-    Y1, Yd1, Ydd1 = stepper.step(h, M, C, K, Y, Yd, Ydd, f_tau)
-    return Y1, Yd1, Ydd1, W + G
-
-
 def step_compliant_ends(stepper, h, fleet, tyre, Y, Yd, Ydd, F0, u1, ud1, g=GRAVITY):
     """Wheels on tyres and bodies over one step, the tyre force linear between its end
-    values (master.coupled's compliant step); returns (Y, Yd, Ydd, F1).
+    values (the vehicle FMU's compliant step); returns (Y, Yd, Ydd, F1).
 
     Parameters
     ----------
