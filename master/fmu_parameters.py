@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.bridge.roughness import fmu_values
 
 __all__ = ["bridge_parameters", "vehicle_parameters"]
 
@@ -21,22 +21,7 @@ def bridge_parameters(scenario) -> dict:
     extra = [m for m in scenario.monitors if not np.any(np.isclose(m, mids, rtol=0, atol=1e-12))]
     if extra:
         p["monitor_positions"] = join(extra)
-    rough = scenario.roughness.describe() if hasattr(scenario.roughness, "describe") else {"kind": "custom"}
-    kind = rough.get("kind")
-    if kind in ("none", "smooth"):
-        p["roughness"] = "none"
-    elif kind == "harmonic":
-        p.update(roughness="harmonic", rough_depth=rough["depth"], rough_wavelength=rough["wavelength"])
-    elif kind == "iso8608":
-        if rough.get("Gd0") not in (None, ):
-            raise ParameterError("roughness.Gd0", rough["Gd0"], "a custom Gd0 is not available through the bridge FMU")
-        p.update(roughness="iso8608", rough_class=rough["road_class"], rough_seed=rough["seed"],
-                 rough_n_min=rough["n_min"], rough_n_max=rough["n_max"], rough_n_waves=rough["n_waves"])
-    elif kind == "profile" and rough.get("path"):
-        p.update(roughness="profile", rough_profile=rough["path"],
-                 rough_smoothing=-1.0 if rough.get("smoothing") is None else rough["smoothing"])
-    else:
-        raise ParameterError("roughness", rough, "this roughness cannot be passed to the bridge FMU")
+    p.update(fmu_values(scenario.roughness))   # ParameterError for a roughness the FMU cannot take
     return p
 
 

@@ -146,6 +146,8 @@ class CoupledSystem:
         F1[:nX, 1:] = np.diag(scale)
         P1 = np.array([state.pulses[s](t1) if mode[s] == IMPACT else 0.0 for s in A])
         F1[nX:, :] = P1[:, None]
+        # ModalBridge.advance with one sub-step, the loaded wheels' positions from the speed
+        # law itself (advance's x0 + v0 s + a0 s^2/2 rounds differently: located events move)
         x_tau = self.positions(t0 + theta * h)[loaded]
         F_tau = st.at_collocation(state.F[loaded][:, None], F1)
         q, qd, qdd = self.bridge.step(h, state.q[:, None], state.qd[:, None], state.qdd[:, None], x_tau, F_tau)

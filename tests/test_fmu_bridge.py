@@ -597,3 +597,22 @@ def test_modal_outputs_equal_the_monolithic_modal_state(make):
     np.testing.assert_allclose(q, state.q, rtol=0, atol=1e-10 * np.abs(state.q).max())
     np.testing.assert_allclose(qd, state.qd, rtol=0, atol=1e-10 * np.abs(state.qd).max())
     assert b.get("q_9", "qd_50") == [0.0, 0.0]
+
+
+def test_monitor_positions_beyond_the_slots_are_left_out_with_a_warning():
+    """More monitor positions than output slots: the first ones are output, the rest named in
+    a warning (this once failed initialisation: the deflections did not fit the slots)."""
+    from pythonfmu.enums import Fmi2Status
+
+    s = _load_slave_in_process()(instance_name="slots", monitors=2)
+    logged = []
+    s.log = lambda msg, status=None, *a, **k: logged.append((status, msg))
+    s.spans, s.x_1, s.F_1 = "20 30 20", 10.0, 1e5
+    s.setup_experiment(0.0)
+    s.exit_initialization_mode()
+    assert s.error == "" and s.do_step(0.0, 1e-3)
+    assert logged == [(Fmi2Status.warning, "3 monitor positions but 2 output slots: positions (60.0,) are not output")]
+    assert [float(s._out[s._slices["monitor_x"]][k]) for k in range(2)] == [10.0, 35.0]
+    modes = modal_basis(Beam.uniform([20.0, 30.0, 20.0], EI, RHOA), 8)
+    w = modes.shapes(np.array([10.0, 35.0]), (0,))[0].T @ s._q
+    np.testing.assert_allclose(s._out[s._slices["w"]], w, rtol=1e-12)

@@ -427,3 +427,89 @@ def test_make_roughness_kinds_round_trip():
 def test_make_roughness_rejects(kind, params, field):
     with raises_field(field):
         make_roughness(kind, **params)
+
+
+# ------------------------------------------------ the declaration and the FMU translation
+
+def test_declared_parameters_are_the_constructors_and_the_front_ends_names():
+    import dataclasses
+    import inspect
+
+    from vbi_kernels.bridge.roughness import FMU_KINDS, FMU_PARAMETERS, ROUGHNESS_KINDS
+
+    assert FMU_KINDS == ("none", "harmonic", "iso8608", "profile")
+    assert [p.fmu for p in FMU_PARAMETERS] == ["rough_depth", "rough_wavelength", "rough_class", "rough_seed",
+                                               "rough_n_min", "rough_n_max", "rough_n_waves", "rough_profile",
+                                               "rough_smoothing"]
+    keys = {name: tuple(p.key for p in kind.parameters if p.key) for name, kind in ROUGHNESS_KINDS.items()}
+    assert keys == {"none": (), "harmonic": ("depth", "wavelength"), "paper": ("r_d", "r_l", "span", "EI", "weight"),
+                    "iso8608": ("class", "seed", "n_min", "n_max", "n_waves", "Gd0"), "profile": ("path", "smoothing")}
+    for name, kind in ROUGHNESS_KINDS.items():
+        signature = inspect.signature(kind.build)
+        assert tuple(signature.parameters) == kind.names, name
+        for p in kind.parameters:
+            default = signature.parameters[p.name].default
+            assert p.required == (default is inspect.Parameter.empty), (name, p.name)
+            if p.nullable:
+                assert default is None, (name, p.name)
+            elif not p.required:             # the FMU's start value is the constructor's default
+                assert p.default == default and type(p.default) is p.type, (name, p.name)
+    assert {f.name for f in dataclasses.fields(ISO8608) if f.init} == set(ROUGHNESS_KINDS["iso8608"].names)
+
+
+@pytest.mark.parametrize("rough", [Smooth(), Harmonic(-4e-4, 2.5), ISO8608("C", seed=7, n_min=0.05, n_waves=300)],
+                         ids=["none", "harmonic", "iso8608"])
+def test_fmu_values_round_trip(rough):
+    from vbi_kernels.bridge.roughness import FMU_PARAMETERS, fmu_roughness, fmu_values
+
+    values = fmu_values(rough)
+    assert values["roughness"] == rough.describe()["kind"]
+    starts = {p.fmu: p.default for p in FMU_PARAMETERS}
+    assert make_roughness(**rough.describe()) == fmu_roughness(values["roughness"], {**starts, **values})
+
+
+def test_fmu_values_of_a_profile_file_and_what_the_fmu_cannot_take(tmp_path):
+    from vbi_kernels.bridge.roughness import FMU_PARAMETERS, fmu_roughness, fmu_values
+
+    path = _write(tmp_path, GOOD)
+    starts = {p.fmu: p.default for p in FMU_PARAMETERS}
+    assert fmu_values(Profile.from_csv(path)) == dict(roughness="profile", rough_profile=str(path), rough_smoothing=-1.0)
+    again = fmu_roughness("profile", {**starts, **fmu_values(Profile.from_csv(path, 0.5))})
+    assert again.source == str(path) and again.smoothing == 0.5
+    with raises_field("roughness.Gd0"):
+        fmu_values(ISO8608("C", Gd0=1e-5))
+    with raises_field("roughness"):
+        fmu_values(Profile(np.arange(6.0), np.zeros(6)))             # samples, no file
+    with raises_field("roughness"):
+        fmu_values(lambda x: (0 * x, 0 * x, 0 * x))                  # a custom one: no describe()
+
+
+@pytest.mark.parametrize("kind, values, field", [
+    ("bumpy", {}, "roughness"),
+    ("paper", {}, "roughness"),                                   # a scenario-file form only
+    ("harmonic", dict(rough_wavelength=0.0), "rough_wavelength"),
+    ("iso8608", dict(rough_class="Z"), "rough_class"),
+    ("iso8608", dict(rough_seed=-1), "rough_seed"),
+    ("iso8608", dict(rough_n_waves=1.5), "rough_n_waves"),
+    ("profile", {}, "rough_profile"),
+    ("profile", dict(rough_profile="/nonexistent/a.csv"), "rough_profile"),
+])
+def test_fmu_roughness_names_the_fmu_parameter(kind, values, field):
+    from vbi_kernels.bridge.roughness import FMU_PARAMETERS, fmu_roughness
+
+    with raises_field(field):
+        fmu_roughness(kind, {**{p.fmu: p.default for p in FMU_PARAMETERS}, **values})
+
+
+def test_fmu_roughness_smoothing_and_coverage(tmp_path):
+    from vbi_kernels.bridge.roughness import FMU_PARAMETERS, fmu_roughness
+
+    starts = {p.fmu: p.default for p in FMU_PARAMETERS}
+    path = _write(tmp_path, GOOD)
+    gcv = fmu_roughness(" Profile ", {**starts, "rough_profile": f" {path} "})
+    assert gcv.smoothing is None and gcv.source == str(path)
+    with raises_field("rough_smoothing"):
+        fmu_roughness("profile", {**starts, "rough_profile": str(path), "rough_smoothing": float("nan")})
+    with raises_field("rough_profile") as info:
+        fmu_roughness("profile", {**starts, "rough_profile": str(path)}, length=gcv.x[-1] + 1.0)
+    assert "not the whole bridge" in info.value.reason

@@ -77,16 +77,18 @@ import math
 import sys
 from pathlib import Path
 
-from vbi_kernels.bridge.beam import END_CONDITIONS, Beam
-from vbi_kernels.common.errors import ParameterError
-from vbi_kernels.bridge.roughness import ISO8608_GD0, make_roughness
-from vbi_kernels.vehicle.kinematics import SpeedLaw
-from vbi_kernels.vehicle.tyre import TYRE_LAWS, Tyre
-from vbi_kernels.vehicle.model import GRAVITY, Vehicle
-
-
+from master.coupling import ACCELERATIONS
+from master.fmu_system import SCHEMES, solve_cosim
 from master.impact import ImpactSettings
-from master.scenario import CONTACT_MODELS, RECONTACT, Scenario, fundamental_frequency, speed_from_alpha, steps_for_macro_step
+from master.scenario import (CONTACT_MODELS, RECONTACT, Scenario, fundamental_frequency, speed_from_alpha,
+                             steps_for_macro_step)
+from master.solver import SOLVERS, solve
+from vbi_kernels.bridge.beam import END_CONDITIONS, Beam
+from vbi_kernels.bridge.roughness import ROUGHNESS_KINDS, make_roughness
+from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.vehicle.kinematics import SpeedLaw
+from vbi_kernels.vehicle.model import GRAVITY, Vehicle
+from vbi_kernels.vehicle.tyre import TYRE_LAWS, Tyre
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -95,9 +97,6 @@ else:   # pragma: no cover - Python 3.10
 
 __all__ = ["load_scenario", "loads_scenario", "SOLVER_DEFAULTS", "SOLVERS", "solve_scenario"]
 
-SOLVERS = ("cosim", "monolithic")
-SCHEMES = ("implicit", "gauss-seidel", "jacobi")
-ACCELERATIONS = ("iqn-ils", "aitken")
 INTEGRATORS = ("wilson", "newmark")
 #: Solver options that are not part of a Scenario, with their defaults.
 SOLVER_DEFAULTS = dict(solver="cosim", scheme="implicit", acceleration="iqn-ils", coupling_tol=1e-10)
@@ -106,13 +105,8 @@ _TOP = ("name", "g", "bridge", "roughness", "vehicles", "convoy", "speed", "cont
 _BRIDGE = ("spans", "EI", "rhoA", "ends", "left", "right", "modes", "damping", "monitors")
 _PHYSICAL = ("M1", "M2", "k", "c")
 _RATIOS = ("mass", "kappa", "kappa0", "omega_v", "f_v", "Omega", "zeta_v")
-_ROUGHNESS = {   # kind: keys besides 'kind'
-    "none": (),
-    "harmonic": ("depth", "wavelength"),
-    "paper": ("r_d", "r_l", "span", "EI", "weight"),
-    "iso8608": ("class", "seed", "n_min", "n_max", "n_waves", "Gd0"),
-    "profile": ("path", "smoothing"),
-}
+#: [roughness] keys besides 'kind', per kind (declared in vbi_kernels.bridge.roughness)
+_ROUGHNESS = {name: tuple(p.key for p in kind.parameters if p.key) for name, kind in ROUGHNESS_KINDS.items()}
 _SPEED = ("v0", "v0_kmh", "alpha", "a")
 _CONTACT = ("model", "tyre")
 _TYRE = ("law", "stiffness", "damping", "exponent")
@@ -166,7 +160,7 @@ class _Table:
             return value
         if isinstance(value, bool) or not isinstance(value, int):
             raise ParameterError(self.key(name), value, f"must be a whole number, got {_toml_type(value)}")
-        if value < low:
+        if low is not None and value < low:
             raise ParameterError(self.key(name), value, f"must be >= {low}")
         return value
 
@@ -330,45 +324,51 @@ def _vehicles(doc: _Table, beam, omega_1):
 
 
 def _roughness(t: _Table | None, beam, weight, base: Path):
+    """The roughness of a [roughness] table: its keys are the kind's declared parameters
+    (vbi_kernels.bridge.roughness.ROUGHNESS_KINDS), type-checked here, their ranges by the
+    kernel (its errors renamed to the keys)."""
     if t is None:
         return make_roughness("none")
     kind = t.string("kind")
     if kind not in _ROUGHNESS:
         raise ParameterError(t.key("kind"), kind, f"must be one of {', '.join(_ROUGHNESS)}")
-    allowed = ("kind",) + _ROUGHNESS[kind]
-    t = _Table(t.data, t.path, allowed)   # kind-specific keys only
-    rename = {"road_class": "class"}
+    t = _Table(t.data, t.path, ("kind",) + _ROUGHNESS[kind])   # kind-specific keys only
+    spec = ROUGHNESS_KINDS[kind]
+    # the paper's form: span and EI of the first span, the first vehicle's weight, unless given
+    implied = dict(span=beam.spans[0], EI=beam.EI[0], weight=weight) if kind == "paper" else {}
     params = {}
-    if kind == "harmonic":
-        params = dict(depth=t.number("depth"), wavelength=t.number("wavelength", low=0.0, strict=True))
-    elif kind == "paper":
-        params = dict(r_d=t.number("r_d"), r_l=t.number("r_l", low=0.0, strict=True),
-                      span=t.number("span", beam.spans[0], low=0.0, strict=True),
-                      EI=t.number("EI", beam.EI[0], low=0.0, strict=True),
-                      weight=t.number("weight", weight, low=0.0, strict=True))
-    elif kind == "iso8608":
-        road_class = t.string("class")
-        if road_class.upper() not in ISO8608_GD0:
-            raise ParameterError(t.key("class"), road_class, "must be one of A..H")
-        params = dict(road_class=road_class, seed=t.integer("seed", 0, low=0))
-        for name in ("n_min", "n_max", "Gd0"):
-            if t.has(name):
-                params[name] = t.number(name, low=0.0, strict=True)
-        if t.has("n_waves"):
-            params["n_waves"] = t.integer("n_waves")
-    elif kind == "profile":
-        raw = t.string("path")
-        try:
-            path = (base / raw).resolve()
-            found = path.is_file()
-        except (OSError, ValueError):   # e.g. an embedded NUL
-            path, found = base / raw, False
-        if not found:
-            raise ParameterError(t.key("path"), raw, f"no such file: {path}")
-        params = dict(path=str(path), smoothing=t.number("smoothing", None, low=0.0))
-    return _renamed(lambda f: t.key("path") if f == "profile" or f.startswith("profile.")
-                    else t.key(rename.get(f.removeprefix("roughness."), f.removeprefix("roughness."))),
-                    make_roughness, kind, **params)
+    for p in spec.parameters:
+        if p.key is None:
+            continue
+        if t.has(p.key):
+            params[p.name] = _rough_path(t, p.key, base) if p.type is Path else _READ[p.type](t, p.key)
+        elif p.name in implied:
+            params[p.name] = implied[p.name]
+        elif p.required or p.needs:
+            t.raw(p.key)              # raises: required key is missing
+
+    def key_of(field):
+        declared = spec.parameter(field)
+        return t.key(declared.key if declared is not None and declared.key else field.removeprefix("roughness."))
+
+    return _renamed(key_of, make_roughness, kind, **params)
+
+
+_READ = {float: lambda t, key: t.number(key), int: lambda t, key: t.integer(key, low=None),
+         str: lambda t, key: t.string(key)}
+
+
+def _rough_path(t: _Table, key, base: Path) -> str:
+    """A file named relative to the scenario file, as an absolute path; it must exist."""
+    raw = t.string(key)
+    try:
+        path = (base / raw).resolve()
+        found = path.is_file()
+    except (OSError, ValueError):   # e.g. an embedded NUL
+        path, found = base / raw, False
+    if not found:
+        raise ParameterError(t.key(key), raw, f"no such file: {path}")
+    return str(path)
 
 
 def _speed(t: _Table, beam):
@@ -406,7 +406,7 @@ def _solver(t: _Table | None, n_vehicles):
     options, scenario_kw, macro_step = dict(SOLVER_DEFAULTS), {}, None
     if t is None:
         return options, scenario_kw, macro_step
-    for name, choices in (("solver", SOLVERS), ("scheme", SCHEMES), ("acceleration", ACCELERATIONS)):
+    for name, choices in (("solver", SOLVERS), ("scheme", SCHEMES), ("acceleration", tuple(ACCELERATIONS))):
         options[name] = t.string(name, options[name], choices)
     options["coupling_tol"] = t.number("coupling_tol", options["coupling_tol"], low=0.0, strict=True)
     if t.has("steps") and t.has("macro_step"):
@@ -474,7 +474,7 @@ def _build(data: dict, base: Path, source: str):
     beam, n_modes, damping, monitors = _beam(doc.table("bridge", _BRIDGE, required=True))
     omega_1 = _fundamental(beam)
     vehicles = _vehicles(doc, beam, omega_1)
-    roughness = _roughness(doc.table("roughness", ("kind",) + tuple({k for v in _ROUGHNESS.values() for k in v})),
+    roughness = _roughness(doc.table("roughness", ("kind",) + tuple(dict.fromkeys(sum(_ROUGHNESS.values(), ())))),
                            beam, vehicles[0][1] * g, base)
     speed, alpha = _speed(doc.table("speed", _SPEED, required=True), beam)
     contact, tyre = _contact(doc.table("contact", _CONTACT))
@@ -502,9 +502,7 @@ def _scenario_key(field):
 def solve_scenario(scenario, options, **kw):
     """Simulate with the solver the options name (master.fmu_system.solve_cosim or master.solver.solve)."""
     if options.get("solver", "cosim") == "cosim":
-        from master.fmu_system import solve_cosim
         return solve_cosim(scenario, scheme=options.get("scheme", "implicit"),
                            acceleration=options.get("acceleration", "iqn-ils"),
                            tol=options.get("coupling_tol", 1e-10), **kw)
-    from master.solver import solve
     return solve(scenario, **kw)

@@ -7,6 +7,10 @@ contact, the impact force during impact, 0 in flight).  Substituting eq. (1) for
 gives back eq. (27)-(33); keeping F_s as the interface variable is what lets the
 monolithic solver and the co-simulation master solve the same discrete equations.
 The surface under a wheel and its total rates follow eqs. (2)-(4).
+
+A step with moving wheels (``ModalBridge.advance``): within a step of length h a wheel
+moves as x(s) = x0 + v0 s + a0 s^2/2 and its force varies linearly from F0 to F1; it
+loads the deck during a (sub-)step if x at the middle of that (sub-)step lies on [0, L].
 """
 from __future__ import annotations
 
@@ -19,7 +23,16 @@ from .modes import Modes
 from .roughness import Smooth
 from ..common.steppers import Stepper
 
-__all__ = ["ModalBridge"]
+__all__ = ["ModalBridge", "travel", "END_SLACK"]
+
+#: Relative slack (of the length L) within which a wheel at an end still sees the deck:
+#: a step ending at the far end puts x at L to rounding (the same slack as a Profile's).
+END_SLACK = 1e-9
+
+
+def travel(x0, v0, a0, s):
+    """Position (m) after a time s (s) from x0 at speed v0 and constant acceleration a0."""
+    return x0 + v0 * s + 0.5 * a0 * s * s
 
 
 @dataclass(frozen=True)
@@ -104,6 +117,61 @@ class ModalBridge:
     def equilibrium_acceleration(self, q, qd, x, F):
         """q'' that satisfies the modal equations at an instant, for wheel forces F (N,) at x (N,)."""
         return self.step(0.0, q, qd, np.zeros_like(q), x, F, self.stepper.consistent)[2]
+
+    def on_deck(self, x, slack=0.0):
+        """Whether positions x (m) lie on the bridge, [-slack, L + slack]."""
+        x = np.asarray(x, dtype=float)
+        return (x >= -slack) & (x <= self.modes.beam.length + slack)
+
+    def at_rest(self, x, F):
+        """(q, q', q'') of the bridge at rest under wheel forces F (N,) at x (N,): q = q' = 0
+        and q'' in equilibrium with the forces of the wheels on the deck (x in [0, L])."""
+        q = np.zeros(self.n)
+        on = self.on_deck(x)
+        return q, q.copy(), self.equilibrium_acceleration(q, q.copy(), np.asarray(x, dtype=float)[on],
+                                                          np.asarray(F, dtype=float)[on])
+
+    def advance(self, h, q, qd, qdd, x0, v0, a0, F0, F1, substeps=1):
+        """One step of length h (s) with moving wheels, in ``substeps`` equal steps.
+
+        Wheel s moves as x0 + v0 t + a0 t^2/2 (0 <= t <= h) and its force goes linearly
+        from F0 (at the start) to F1 (at the end).  In each sub-step [t0, t0 + hs] the wheels
+        whose position at t0 + hs/2 lies on [0, L] load the deck (the others not at all), with
+        Phi at x(t0 + theta hs) and F extrapolated to it (``step``).  With substeps = 1 this
+        is ``step`` with the wheels loaded at the collocation time.
+
+        q, qd, qdd : (n,) or (n, K)   modal state at the start
+        x0, v0, a0 : (N,)            wheel positions (m), speeds (m/s), accelerations (m/s^2) at the start
+        F0, F1 : (N,) or (N, K)      wheel forces (N, upward on the wheel) at the start and the end
+        Returns q, qd, qdd at the end.
+        """
+        theta, n = self.stepper.theta, int(substeps)
+        x0, v0, a0 = (np.asarray(arr, dtype=float) for arr in (x0, v0, a0))
+        F0, F1 = np.asarray(F0, dtype=float), np.asarray(F1, dtype=float)
+        hs = h / n
+        for j in range(n):
+            s0 = j * hs
+            Fa = F0 + (F1 - F0) * (j / n)                      # F linear over the step
+            Fb = F1 if j == n - 1 else F0 + (F1 - F0) * ((j + 1) / n)
+            on = self.on_deck(travel(x0, v0, a0, s0 + 0.5 * hs))
+            s_tau = s0 + theta * hs                            # the collocation time
+            q, qd, qdd = self.step(hs, q, qd, qdd, travel(x0, v0, a0, s_tau)[on],
+                                   self.stepper.at_collocation(Fa, Fb)[on])
+        return q, qd, qdd
+
+    def under_wheels(self, q, qd, qdd, x, v, a):
+        """u, u', u'' (eqs. 2-4) and the mobility under wheels at x (N,) with speeds v and
+        accelerations a, stacked as (4, N) (or (4, N, K) for a batch state); 0 for a wheel
+        off the deck, beyond [0, L] by more than END_SLACK L: the approach road is rigid and level."""
+        x = np.asarray(x, dtype=float)
+        out = np.zeros((4,) + x.shape + np.shape(q)[1:])
+        on = self.on_deck(x, END_SLACK * self.modes.beam.length)
+        if on.any():
+            v, a = (np.broadcast_to(np.asarray(arr, dtype=float), x.shape)[on] for arr in (v, a))
+            out[0][on], out[1][on], out[2][on] = self.surface(q, qd, qdd, x[on], v, a)
+            mobility = self.mobility(x[on])
+            out[3][on] = mobility.reshape(mobility.shape + (1,) * (np.ndim(q) - 1))
+        return out
 
     def monitor(self, q):
         """Deflection w (m, upward) and sagging moment EI w'' (N m) at the monitor points."""

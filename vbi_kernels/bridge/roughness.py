@@ -16,21 +16,28 @@ Each is a frozen dataclass, validated on construction; ``obj(x)`` returns
 ``(r, r', r'')`` shaped like ``x`` and ``obj.describe()`` a JSON-able dict that
 ``make_roughness(**d)`` turns back into the same roughness.  Only numpy and scipy are
 used because this module is bundled into the bridge FMU.
+
+``ROUGHNESS_KINDS`` declares every kind with its parameters once, under the names each
+front end gives them (``make_roughness``'s keywords, the bridge FMU's ``rough_...``
+parameters, the scenario files' keys); ``fmu_roughness`` and ``fmu_values`` translate
+between a roughness and the bridge FMU's parameters.
 """
 from __future__ import annotations
 
 import math
-import operator
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
-from ..common.errors import ParameterError, check_finite, check_nonnegative, check_positive
+from ..common.errors import ParameterError, check_finite, check_nonnegative, check_positive, check_whole
 
 __all__ = [
     "Smooth", "Harmonic", "ISO8608", "Profile", "make_roughness",
+    "RoughnessParameter", "RoughnessKind", "ROUGHNESS_KINDS", "FMU_KINDS", "FMU_PARAMETERS",
+    "fmu_roughness", "fmu_values",
     "ISO8608_GD0", "ISO8608_N0", "ISO8608_MAX_WAVES", "PROFILE_MIN_POINTS",
 ]
 
@@ -57,19 +64,6 @@ def _positions(x) -> np.ndarray:
     if not np.isfinite(x).all():
         raise ParameterError("x", float(x[~np.isfinite(x)].flat[0]), "positions must be finite (m)")
     return x
-
-
-def _integer(field_name: str, value, minimum: int) -> int:
-    """``value`` as an int >= minimum (bool and non-integral numbers refused)."""
-    try:
-        if isinstance(value, bool):
-            raise TypeError
-        number = operator.index(value)
-    except TypeError:
-        raise ParameterError(field_name, value, "must be an integer") from None
-    if number < minimum:
-        raise ParameterError(field_name, value, f"must be >= {minimum}")
-    return number
 
 
 @dataclass(frozen=True)
@@ -213,16 +207,14 @@ class ISO8608:
         if road_class not in ISO8608_GD0:
             raise ParameterError("road_class", self.road_class, "must be one of 'A'..'H'")
         set_(self, "road_class", road_class)
-        set_(self, "seed", _integer("seed", self.seed, 0))
+        set_(self, "seed", check_whole("seed", self.seed, 0))
         n_min = check_positive("n_min", self.n_min)
         n_max = check_positive("n_max", self.n_max)
         if n_max <= n_min:
             raise ParameterError("n_max", self.n_max, f"must exceed n_min = {n_min!r}")
         set_(self, "n_min", n_min)
         set_(self, "n_max", n_max)
-        set_(self, "n_waves", _integer("n_waves", self.n_waves, 1))
-        if self.n_waves > ISO8608_MAX_WAVES:
-            raise ParameterError("n_waves", self.n_waves, f"must be at most {ISO8608_MAX_WAVES}")
+        set_(self, "n_waves", check_whole("n_waves", self.n_waves, 1, ISO8608_MAX_WAVES))
         if self.Gd0 is not None:
             set_(self, "Gd0", check_positive("Gd0", self.Gd0))
 
@@ -473,14 +465,101 @@ def _profile(path=None, x=None, r=None, smoothing=None) -> Profile:
     return Profile(x, r, smoothing)
 
 
-# kind -> (constructor, required parameters, optional parameters)
-_KINDS = {
-    "none": (Smooth, (), ()),
-    "harmonic": (Harmonic, ("depth", "wavelength"), ()),
-    "paper": (Harmonic.from_paper, ("r_d", "r_l", "span", "EI", "weight"), ()),
-    "iso8608": (ISO8608, ("road_class",), ("seed", "n_min", "n_max", "n_waves", "Gd0")),
-    "profile": (_profile, (), ("path", "x", "r", "smoothing")),
-}
+# -- the kinds and their parameters, declared once ---------------------------------------------
+@dataclass(frozen=True)
+class RoughnessParameter:
+    """One parameter of a roughness kind, under the name each front end gives it.
+
+    name : str
+        The keyword of ``make_roughness`` (and of the kind's constructor).
+    type : type
+        float, int, str, or Path (a file; a scenario file resolves it relative to itself).
+    default : object
+        The bridge FMU parameter's start value (for a ``nullable`` one: its code for None).
+    fmu : str or None
+        The bridge FMU's parameter (``rough_...``); None: not settable through the FMU.
+    key : str or None
+        The scenario file's key in ``[roughness]``; "" (default): ``name``; None: none.
+    required : bool
+        ``make_roughness`` needs it.
+    nullable : bool
+        None is a value of it (the constructor's default); the FMU passes None as an empty
+        text or a negative number.
+    needs : str or None
+        A parameter the front ends must give although the kernel has an alternative (a
+        profile's path: the samples x, r are not offered); the reason the FMU gives when unset.
+    fields : tuple
+        Other ParameterError fields of the kernel that name this parameter.
+    description : str
+        The FMU parameter's description, after ``"<kind>: "``.
+    """
+
+    name: str
+    type: type = float
+    default: object = None
+    fmu: str | None = None
+    key: str | None = ""
+    required: bool = False
+    nullable: bool = False
+    needs: str | None = None
+    fields: tuple = ()
+    description: str = ""
+
+    def __post_init__(self):
+        if self.key == "":
+            object.__setattr__(self, "key", self.name)
+
+
+@dataclass(frozen=True)
+class RoughnessKind:
+    """A roughness kind: its constructor and parameters; ``fmu``: offered by the bridge FMU."""
+
+    name: str
+    build: Callable
+    parameters: tuple = ()
+    fmu: bool = True
+
+    @property
+    def names(self) -> tuple:
+        return tuple(p.name for p in self.parameters)
+
+    def parameter(self, field_name: str):
+        """The parameter a kernel ParameterError field (``roughness.<name>``, or one of its
+        ``fields``) names, else None."""
+        name = field_name.removeprefix("roughness.")
+        return next((p for p in self.parameters if p.name == name or field_name in p.fields), None)
+
+
+_P = RoughnessParameter
+ROUGHNESS_KINDS = {kind.name: kind for kind in (
+    RoughnessKind("none", Smooth),
+    RoughnessKind("harmonic", Harmonic, (
+        _P("depth", float, 0.0, "rough_depth", required=True,
+           description="depth d (m) of r = (d/2)(1 - cos 2 pi x / l), eq. 74"),
+        _P("wavelength", float, 2.5, "rough_wavelength", required=True, description="wavelength l (m), > 0"))),
+    # the paper's dimensionless form (r_d, r_l): a Harmonic, so no FMU parameters of its own
+    RoughnessKind("paper", Harmonic.from_paper,
+                  tuple(_P(name, float, required=True) for name in ("r_d", "r_l", "span", "EI", "weight")), fmu=False),
+    RoughnessKind("iso8608", ISO8608, (
+        _P("road_class", str, "A", "rough_class", key="class", required=True, description="road class A..H"),
+        _P("seed", int, 0, "rough_seed", description="seed of the random phases (-), >= 0"),
+        _P("n_min", float, 0.01, "rough_n_min", description="lowest spatial frequency (cycles/m)"),
+        _P("n_max", float, 10.0, "rough_n_max", description="highest spatial frequency (cycles/m)"),
+        _P("n_waves", int, 1000, "rough_n_waves", description="number of harmonic components (-)"),
+        _P("Gd0", float, nullable=True))),
+    RoughnessKind("profile", _profile, (
+        _P("path", Path, "", "rough_profile", nullable=True, needs="the path of a CSV file",
+           fields=("profile", "profile.x", "profile.r"),
+           description="path of a CSV file of x (m), r (m) covering the bridge"),
+        _P("x", np.ndarray, key=None, nullable=True),      # samples instead of a file: the kernel's only
+        _P("r", np.ndarray, key=None, nullable=True),
+        _P("smoothing", float, -1.0, "rough_smoothing", nullable=True, fields=("profile.smoothing",),
+           description="spline smoothing (m^3); < 0 chooses it by GCV"))),
+)}
+del _P
+#: The kinds the bridge FMU offers, and its roughness parameters (``rough_...``), in order.
+FMU_KINDS = tuple(name for name, kind in ROUGHNESS_KINDS.items() if kind.fmu)
+FMU_PARAMETERS = tuple(p for name in FMU_KINDS for p in ROUGHNESS_KINDS[name].parameters if p.fmu)
 
 
 def make_roughness(kind, **params):
@@ -496,7 +575,7 @@ def make_roughness(kind, **params):
     ``profile``   path, or x and r (m); optional smoothing
     ============  =========================================================
 
-    ``make_roughness(**obj.describe())`` rebuilds ``obj``.
+    (declared in ``ROUGHNESS_KINDS``).  ``make_roughness(**obj.describe())`` rebuilds ``obj``.
 
     Raises
     ------
@@ -505,20 +584,71 @@ def make_roughness(kind, **params):
         missing or bad parameter (a profile file's defects keep the field ``profile``).
     """
     key = kind.strip().lower() if isinstance(kind, str) else kind
-    if key not in _KINDS:
-        raise ParameterError("roughness.kind", kind, f"must be one of {', '.join(map(repr, _KINDS))}")
-    build, required, optional = _KINDS[key]
+    if key not in ROUGHNESS_KINDS:
+        raise ParameterError("roughness.kind", kind, f"must be one of {', '.join(map(repr, ROUGHNESS_KINDS))}")
+    spec = ROUGHNESS_KINDS[key]
+    names = spec.names
     for name in params:
-        if name not in required + optional:
+        if name not in names:
             raise ParameterError(f"roughness.{name}", params[name],
-                                 f"not a parameter of kind {key!r}; expected {', '.join(required + optional) or 'none'}")
-    for name in required:
-        if name not in params:
-            raise ParameterError(f"roughness.{name}", None, f"required for kind {key!r}")
+                                 f"not a parameter of kind {key!r}; expected {', '.join(names) or 'none'}")
+    for p in spec.parameters:
+        if p.required and p.name not in params:
+            raise ParameterError(f"roughness.{p.name}", None, f"required for kind {key!r}")
     try:
-        return build(**params)
+        return spec.build(**params)
     except ParameterError as exc:
         # Name the parameter as the caller spelled it (roughness.depth, not depth).
-        if exc.field in required + optional:
+        if exc.field in names:
             raise ParameterError(f"roughness.{exc.field}", exc.value, exc.reason) from None
         raise
+
+
+def fmu_roughness(kind, values, length=None):
+    """The roughness the bridge FMU's parameters describe, covering [0, length] (m) if given.
+
+    ``kind`` is its ``roughness`` parameter, ``values`` maps the ``rough_...`` parameters
+    (FMU_PARAMETERS) to their values; those of other kinds are ignored.  Raises
+    ParameterError whose field is the FMU parameter to change (``roughness``, ``rough_...``).
+    """
+    name = str(kind).strip().lower()
+    if name not in FMU_KINDS:
+        raise ParameterError("roughness", kind, f"must be one of {', '.join(FMU_KINDS)}")
+    spec, params = ROUGHNESS_KINDS[name], {}
+    for p in spec.parameters:
+        if p.fmu is None:
+            continue
+        value = str(values[p.fmu]).strip() if p.type in (str, Path) else values[p.fmu]
+        if p.nullable and (value == "" if isinstance(value, str) else value < 0):
+            if p.needs:
+                raise ParameterError(p.fmu, values[p.fmu], f"roughness {name!r} needs {p.needs}")
+            continue     # None: the constructor's default
+        params[p.name] = value
+    try:
+        rough = make_roughness(name, **params)
+        if length is not None and hasattr(rough, "check_covers"):
+            rough.check_covers(length)
+    except ParameterError as exc:
+        p = spec.parameter(exc.field)
+        raise ParameterError(p.fmu if p is not None and p.fmu else exc.field, exc.value, exc.reason) from None
+    return rough
+
+
+def fmu_values(roughness) -> dict:
+    """The bridge FMU's parameters (``roughness`` and ``rough_...``) for a roughness, from its
+    ``describe()``; ParameterError if the FMU cannot take it (e.g. a custom Gd0)."""
+    d = roughness.describe() if hasattr(roughness, "describe") else {"kind": "custom"}
+    spec = ROUGHNESS_KINDS.get(d.get("kind"))
+    if spec is None or not spec.fmu:
+        raise ParameterError("roughness", d, "this roughness cannot be passed to the bridge FMU")
+    out = {"roughness": spec.name}
+    for p in spec.parameters:
+        value = d.get(p.name)
+        if p.fmu is None:
+            if value is not None:
+                raise ParameterError(f"roughness.{p.name}", value, f"a custom {p.name} is not available through the bridge FMU")
+        elif value is None and (p.required or p.needs):
+            raise ParameterError("roughness", d, "this roughness cannot be passed to the bridge FMU")
+        else:
+            out[p.fmu] = p.default if value is None else value
+    return out

@@ -112,7 +112,11 @@ class Stepper:
             a_tau = (f_tau - c * v_pred - k * x_pred) / (m + gain_c * c + gain_k * k)
         else:  # dense (n, n), or a stack (..., n, n) of small systems
             rhs = f_tau - _matvec(c, v_pred) - _matvec(k, x_pred)
-            a_tau = np.linalg.solve(m + gain_c * c + gain_k * k, rhs[..., None])[..., 0]
+            try:
+                a_tau = np.linalg.solve(m + gain_c * c + gain_k * k, rhs[..., None])[..., 0]
+            except np.linalg.LinAlgError:   # a bare 'singular matrix' would name nothing
+                raise FloatingPointError("the step's effective mass matrix is singular in floating point: a "
+                                         "parameter too large or too small for finite arithmetic?") from None
         if h == 0:
             return x, v, a + (a_tau - a) / self.theta
         a1 = a + (a_tau - a) / self.theta

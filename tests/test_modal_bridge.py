@@ -1,0 +1,114 @@
+"""ModalBridge's step with moving wheels (advance), its state at rest and the outputs under the
+wheels, against ModalBridge.step and surface written out by hand."""
+import numpy as np
+import pytest
+
+from vbi_kernels.bridge.beam import Beam
+from vbi_kernels.bridge.modal import END_SLACK, ModalBridge, travel
+from vbi_kernels.bridge.modes import modal_basis
+from vbi_kernels.bridge.roughness import Harmonic
+from vbi_kernels.common.steppers import make_stepper
+
+SPANS, EI, RHOA = (20.0, 30.0), 5e10, 1e4
+L = sum(SPANS)
+
+
+@pytest.fixture(scope="module", params=["wilson", "newmark"])
+def bridge(request):
+    beam = Beam.uniform(SPANS, EI, RHOA)
+    return ModalBridge(modal_basis(beam, 6), make_stepper(request.param, 1.4), Harmonic(-4e-4, 2.5), 0.02,
+                       tuple(beam.midspans))
+
+
+def moving_state(bridge, seed=0):
+    rng = np.random.default_rng(seed)
+    n = bridge.n
+    return rng.normal(0, 1e-4, n), rng.normal(0, 1e-3, n), rng.normal(0, 1e-2, n)
+
+
+# wheels well on the deck: positions, speeds, accelerations, forces at both ends
+X0, V0, A0 = np.array([5.0, 22.0, 41.0]), np.array([20.0, 25.0, 18.0]), np.array([1.5, -2.0, 0.0])
+F0, F1 = np.array([1.0e5, 2.0e5, 1.5e5]), np.array([1.4e5, 1.7e5, 1.9e5])
+
+
+def test_one_substep_is_one_step_at_the_collocation_time(bridge):
+    q, qd, qdd = moving_state(bridge)
+    h, theta = 2e-3, bridge.stepper.theta
+    got = bridge.advance(h, q, qd, qdd, X0, V0, A0, F0, F1)
+    want = bridge.step(h, q, qd, qdd, X0 + V0 * theta * h + 0.5 * A0 * (theta * h) ** 2, F0 + theta * (F1 - F0))
+    for a, b in zip(got, want):
+        np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14 * np.abs(b).max())
+
+
+def test_substeps_are_steps_with_the_ramped_force_and_the_moving_wheels(bridge):
+    q, qd, qdd = moving_state(bridge, 1)
+    h, n, theta = 8e-3, 4, bridge.stepper.theta
+    got = bridge.advance(h, q, qd, qdd, X0, V0, A0, F0, F1, substeps=n)
+    hs = h / n
+    for j in range(n):
+        Fa, Fb = F0 + (F1 - F0) * j / n, F0 + (F1 - F0) * (j + 1) / n
+        q, qd, qdd = bridge.step(hs, q, qd, qdd, travel(X0, V0, A0, (j + theta) * hs), Fa + theta * (Fb - Fa))
+    for a, b in zip(got, (q, qd, qdd)):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+    # and not the same as one step of h: the sub-steps matter
+    one = bridge.advance(h, *moving_state(bridge, 1), X0, V0, A0, F0, F1)
+    assert np.abs(one[0] - q).max() > 1e-6 * np.abs(q).max()
+
+
+def test_batch_columns_are_independent_forces(bridge):
+    q, qd, qdd = moving_state(bridge, 2)
+    F1s = np.stack([F1, 2 * F1, -F1, np.zeros(3)], axis=1)
+    batch = bridge.advance(3e-3, q[:, None], qd[:, None], qdd[:, None], X0, V0, A0, F0[:, None], F1s, substeps=3)
+    for k in range(F1s.shape[1]):
+        one = bridge.advance(3e-3, q, qd, qdd, X0, V0, A0, F0, F1s[:, k], substeps=3)
+        for a, b in zip(batch, one):
+            np.testing.assert_allclose(a[:, k], b, rtol=1e-13, atol=1e-13 * np.abs(b).max())
+
+
+def test_a_wheel_loads_the_deck_by_its_position_at_the_middle_of_the_substep(bridge):
+    """A wheel that is still before x = 0 at the middle of a (sub-)step loads nothing, though
+    it is on the deck at the collocation time and at the end; once on at the middle, it loads."""
+    q, qd, qdd = moving_state(bridge, 3)
+    h, v = 2e-3, 20.0
+    nothing = bridge.advance(h, q, qd, qdd, [5.0], [0.0], [0.0], [0.0], [0.0])
+    before = -0.7 * v * h       # middle at -0.2 v h, end at +0.3 v h
+    assert travel(before, v, 0.0, 0.5 * h) < 0 < travel(before, v, 0.0, h)
+    off = bridge.advance(h, q, qd, qdd, [before], [v], [0.0], [1e5], [1e5])
+    for a, b in zip(off, nothing):
+        np.testing.assert_array_equal(a, b)
+    on = bridge.advance(h, q, qd, qdd, [-0.3 * v * h], [v], [0.0], [1e5], [1e5])   # middle at +0.2 v h
+    assert np.abs(on[2] - nothing[2]).max() > 1e-6 * np.abs(nothing[2]).max()
+    # the same at the far end, per sub-step: leaving in the second of two sub-steps
+    x0 = L - 0.6 * v * h        # sub-step middles at L - 0.35 v h (on) and L + 0.15 v h (off)
+    got = bridge.advance(h, q, qd, qdd, [x0], [v], [0.0], [1e5], [1e5], substeps=2)
+    first = bridge.advance(h / 2, q, qd, qdd, [x0], [v], [0.0], [1e5], [1e5])
+    want = bridge.step(h / 2, *first, np.zeros(0), np.zeros(0))
+    for a, b in zip(got, want):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * np.abs(b).max())
+
+
+def test_at_rest_balances_the_wheels_on_the_deck_only(bridge):
+    x, F = np.array([-3.0, 12.0, 35.0, L + 1.0]), np.array([9e9, 1e5, 2e5, 9e9])
+    q, qd, qdd = bridge.at_rest(x, F)
+    assert not q.any() and not qd.any()
+    np.testing.assert_allclose(qdd, bridge.equilibrium_acceleration(q, qd, x[1:3], F[1:3]), rtol=1e-15)
+    phi = bridge.modes.shapes(x[1:3], (0,))[0]
+    np.testing.assert_allclose(bridge.modes.mass * qdd, -(phi @ F[1:3]), rtol=1e-12)
+
+
+def test_under_wheels_is_the_surface_on_the_deck_and_zero_off_it(bridge):
+    q, qd, qdd = moving_state(bridge, 4)
+    x = np.array([-1e-3, 0.0, 17.0, L * (1 + 0.5 * END_SLACK), L * (1 + 2 * END_SLACK)])
+    v, a = np.full(5, 20.0), np.full(5, 1.5)
+    out = bridge.under_wheels(q, qd, qdd, x, v, a)
+    assert out.shape == (4, 5)
+    on = np.array([False, True, True, True, False])
+    np.testing.assert_array_equal(out[:, ~on], 0.0)
+    u, ud, udd = bridge.surface(q, qd, qdd, x[on], v[on], a[on])
+    np.testing.assert_array_equal(out[:3, on], np.stack([u, ud, udd]))
+    np.testing.assert_array_equal(out[3, on], bridge.mobility(x[on]))
+    # a batch state gives a batch of outputs, column by column
+    batch = bridge.under_wheels(np.stack([q, 2 * q], 1), np.stack([qd, 2 * qd], 1), np.stack([qdd, 2 * qdd], 1), x, v, a)
+    assert batch.shape == (4, 5, 2)
+    np.testing.assert_allclose(batch[..., 0], out, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(batch[3, :, 1], out[3], rtol=1e-15, atol=0)
