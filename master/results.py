@@ -20,7 +20,7 @@ class Result:
 
     t : (K,) s.  w, M : (n_mon, K) deflection (m, upward) and sagging moment (N m) at
     ``monitors`` (m).  pc, y1, y2, x : (N, K) contact force (N), wheel and body motion (m),
-    position (m) per vehicle; mode : (N, K) int (see coupled.Mode).
+    position (m) per vehicle; mode : (N, K) int (see master.state.Mode).
     q, qd : (n, K) modal co-ordinates (m) and their rates (m/s) of the accepted states,
     w(x, t) = sum_j Phi_j(x) q_j(t) with the shapes of vbi_kernels.bridge.modes (dimensionless,
     each of modal mass half the bridge mass: sin(j pi x / l) on one simple span).
