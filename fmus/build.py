@@ -55,10 +55,13 @@ class Fmu:
     kernels: tuple
 
 
-FMUS = {  # model identifier: what it is built from
+#: model identifier (= the slave's class name: pythonfmu names the FMU after it): what it is built from
+FMUS = {
     "VbiBridge": Fmu(HERE / "bridge" / "vbi_bridge_fmu.py", ("common", "bridge")),
     "VbiVehicle": Fmu(HERE / "vehicle" / "vbi_vehicle_fmu.py", ("common", "vehicle")),
 }
+#: the FMUs the co-simulation master couples (ensure_fmus builds these, not every FMU)
+MASTER_FMUS = ("VbiBridge", "VbiVehicle")
 #: The slave scripts import these; the shipped copy imports the build's own package instead.
 _IMPORTS = re.compile(r"\b(vbi_kernels|fmus\.support)\b")
 
@@ -131,7 +134,10 @@ def build_one(name: str, out: Path, newargs: dict, force: bool = False, *, kerne
             while tmp in sys.path:          # the builder adds the script's folder once more
                 sys.path.remove(tmp)
             _forget(module, package)        # else an FMU instantiated later re-runs the deleted copy
-    guard(Path(built))
+    built = Path(built)
+    if built.name != fmu.name:   # pythonfmu names the FMU after the slave's class
+        raise BuildError(f"{name}: the slave script's class is named {built.stem!r}: it must be the FMUS key")
+    guard(built)
     problems = validate_fmu(str(built))
     if problems:
         raise BuildError(f"{name}: fmpy validation found {len(problems)} problem(s):\n  " + "\n  ".join(problems))
@@ -230,7 +236,7 @@ def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, monitors: int
         raise BuildError(f"unknown FMU(s) {unknown}: choose from {list(FMUS)}")
     newargs = {"VbiBridge": {"axles": axles, "monitors": monitors, "modal": modal}, "VbiVehicle": {}}
     out = Path(out)
-    return {name: build_one(name, out, newargs[name], force, kernels=kernels) for name in names}
+    return {name: build_one(name, out, newargs.get(name, {}), force, kernels=kernels) for name in names}
 
 
 def ensure_fmus(axles: int, out=None, modal: int = MODAL_SLOTS) -> dict:
@@ -238,7 +244,7 @@ def ensure_fmus(axles: int, out=None, modal: int = MODAL_SLOTS) -> dict:
     in ``out`` (default build/fmus/axlesN-modalM), built if needed."""
     out = Path(out) if out is not None else DEFAULT_OUT / f"axles{axles}-modal{modal}"
     with build_lock():
-        return build(out, axles=axles, modal=modal)
+        return build(out, axles=axles, modal=modal, names=MASTER_FMUS)
 
 
 @contextlib.contextmanager

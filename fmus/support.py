@@ -16,9 +16,11 @@ import pickle
 import traceback
 
 import numpy as np
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, String
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["SlaveSupport", "parse_floats", "finite_inputs", "TIME_RTOL", "MAX_SUBSTEPS"]
+__all__ = ["SlaveSupport", "parse_floats", "finite_inputs", "finite_outputs", "problem", "TIME_RTOL", "MAX_SUBSTEPS",
+           "ERROR_ROW"]
 
 # attributes of pythonfmu's Fmi2Slave that must not be replaced on restore (the C side
 # holds the log list; ``vars`` holds getters closed over ``self``)
@@ -28,6 +30,9 @@ INFRA_ATTRS = frozenset({"vars", "log_queue", "instance_name", "resources", "vis
 _IMMUTABLE = (int, float, complex, str, bytes, bool, type(None), frozenset, tuple)
 TIME_RTOL = 1e-9  # a step must start where the last one ended, to this fraction of the step (or 4 ulps)
 MAX_SUBSTEPS = 10_000   # internal steps per communication step: more would hang the host
+#: the ``error`` output every slave has (a row of ``SlaveSupport.register_table``)
+ERROR_ROW = ("error", Fmi2Causality.output, Fmi2Variability.discrete, String, "", None,
+             "'' or the message that stopped the FMU")
 
 
 def _copy(value):
@@ -61,6 +66,26 @@ def finite_inputs(slave, names) -> tuple:
     return values
 
 
+def finite_outputs(slave, names) -> None:
+    """FloatingPointError naming the first of the outputs ``names`` that is not finite."""
+    for name in names:
+        value = getattr(slave, name)
+        if not math.isfinite(value):
+            raise FloatingPointError(f"output {name} = {value!r} is not finite")
+
+
+def problem(problems: list, fn, *args):
+    """``fn(*args)``, or None with a kernel ParameterError (field, value, reason) appended to
+    ``problems`` as "parameter 'field' = value: reason": every bad parameter is named at once."""
+    try:
+        return fn(*args)
+    except ValueError as exc:
+        if not hasattr(exc, "field"):
+            raise
+        problems.append(f"parameter '{exc.field}' = {exc.value!r}: {exc.reason}")
+        return None
+
+
 class SlaveSupport:
     """Mixin for a pythonfmu Fmi2Slave: subclasses implement ``setup()`` (derive everything
     from the parameters, raise on a bad one) and ``advance(t, h)`` (one communication step).
@@ -70,6 +95,18 @@ class SlaveSupport:
 
     # objects built in setup() that never change afterwards: shared, not copied, by rollback
     SHARED_STATE = frozenset()
+
+    def register_table(self, rows):
+        """Declare scalar variables from rows (name, causality, variability, type, start,
+        unit, description): the attribute starts at ``start``, parameters are fixed once
+        initialised (``register_parameter``), outputs have initial = exact.  pythonfmu 0.7.0
+        writes no unit attribute: the unit goes into the description."""
+        for name, causality, variability, kind, start, unit, text in rows:
+            setattr(self, name, start)
+            extra = {"initial": Fmi2Initial.exact} if causality == Fmi2Causality.output else {}
+            var = kind(name, causality=causality, variability=variability,
+                       description=f"{text} [{unit}]" if unit else text, **extra)
+            (self.register_parameter if causality == Fmi2Causality.parameter else self.register_variable)(var)
 
     def log(self, msg, status=None, category=None, debug=None):
         """pythonfmu 0.7.0 hands the message to the host's logger as its printf format
@@ -161,7 +198,7 @@ class SlaveSupport:
 
         def setter(value):
             if getattr(self, "_initialized", False):
-                        self.log(f"parameter '{name}' is fixed: setting it to {value!r} after initialisation "
+                self.log(f"parameter '{name}' is fixed: setting it to {value!r} after initialisation "
                          f"is ignored (it stays {getattr(self, name)!r})", Fmi2Status.warning)
             else:
                 setattr(self, name, value)

@@ -214,6 +214,15 @@ def test_build_rejects_bad_options(tmp_path):
             build_fmus.build(tmp_path, **kwargs)
 
 
+def test_an_fmus_entry_must_be_named_after_its_slave_class(tmp_path, monkeypatch):
+    """pythonfmu names the FMU after the slave's class; a key that differs would leave the
+    cache looking for a file that is never written."""
+    import fmus.build as builder
+    monkeypatch.setitem(builder.FMUS, "VbiTruck", builder.FMUS["VbiVehicle"])
+    with pytest.raises(build_fmus.BuildError, match="class is named 'VbiVehicle'"):
+        build_fmus.build(tmp_path, names=["VbiTruck"])
+
+
 def test_guard_is_the_fmu_library_and_needs_a_compiler(built, tmp_path, monkeypatch):
     with zipfile.ZipFile(built[1]) as z:
         names = set(z.namelist())

@@ -18,10 +18,10 @@ from vbi_kernels.bridge.modes import modal_basis
 from vbi_kernels.bridge.roughness import FMU_KINDS, FMU_PARAMETERS, ROUGHNESS_KINDS, fmu_roughness
 from vbi_kernels.common.errors import ParameterError, check_whole
 from vbi_kernels.common.steppers import make_stepper
-from fmus.support import MAX_SUBSTEPS, SlaveSupport, finite_inputs, parse_floats
+from fmus.support import ERROR_ROW, MAX_SUBSTEPS, SlaveSupport, finite_inputs, parse_floats
 
 PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causality.output
-FIXED, CONT, DISC, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete, Fmi2Initial.exact
+FIXED, CONT, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Initial.exact
 
 # parameters: name, type, start, description (the roughness ones as vbi_kernels.bridge.roughness declares them)
 PARAMETERS = (
@@ -67,16 +67,13 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
 
     def __init__(self, axles=1, monitors=8, modal=50, **kwargs):
         super().__init__(**kwargs)
-        for name, value, low in (("axles", axles, 1), ("monitors", monitors, 0), ("modal", modal, 0)):
-            if isinstance(value, bool) or int(value) != value or value < low:
-                raise ValueError(f"{name} = {value!r}: must be a whole number >= {low} (set at build time)")
-        self.n_axles, self.n_slots, self.n_modal = int(axles), int(monitors), int(modal)
+        # set at build time (fmus/build.py checks them): an error here is the builder's
+        self.n_axles, self.n_slots, self.n_modal = (check_whole(name, value, low) for name, value, low in
+                                                    (("axles", axles, 1), ("monitors", monitors, 0), ("modal", modal, 0)))
         self._input_names = tuple(f"{q}_{i}" for q in ("x", "v", "a", "F") for i in range(1, self.n_axles + 1))
         self.error = ""
         self._t, self._initialized = 0.0, False
-        for name, kind, start, text in PARAMETERS:
-            setattr(self, name, start)
-            self.register_parameter(kind(name, causality=PARAM, variability=FIXED, description=text))
+        self.register_table((name, PARAM, FIXED, kind, start, None, text) for name, kind, start, text in PARAMETERS)
         for i in range(1, self.n_axles + 1):
             for name, unit, what in INPUTS:
                 setattr(self, f"{name}_{i}", 0.0)
@@ -97,8 +94,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
             index = self._slices[name].start + k - 1
             self.register_variable(Real(f"{name}_{k}", causality=OUTPUT, variability=CONT, initial=EXACT,
                                         description=text.format(k), getter=lambda i=index: float(self._out[i])))
-        self.register_variable(String("error", causality=OUTPUT, variability=DISC, initial=EXACT,
-                                      description="'' or the message that stopped the FMU"))
+        self.register_table([ERROR_ROW])
 
     # -- SlaveSupport hooks ------------------------------------------------------------
     def setup(self):
@@ -130,8 +126,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
             EI, rhoA = (values * len(spans) if len(values) == 1 else values for values in (EI, rhoA))
             beam = Beam(spans, EI, rhoA, str(self.left_end).strip(), str(self.right_end).strip())
             n_modes = check_whole("n_modes", self.n_modes, 1)
-            if not 1 <= int(self.substeps) <= MAX_SUBSTEPS:
-                raise ParameterError("substeps", self.substeps, f"must be a whole number 1 .. {MAX_SUBSTEPS}")
+            check_whole("substeps", self.substeps, 1, MAX_SUBSTEPS)
             stepper = make_stepper(str(self.integrator).strip().lower(), self.theta)
             rough = fmu_roughness(self.roughness, {p.fmu: getattr(self, p.fmu) for p in FMU_PARAMETERS}, beam.length)
             extra = parse_floats("monitor_positions", self.monitor_positions) if str(self.monitor_positions).strip() else ()

@@ -8,23 +8,24 @@ values at the END of the step; with ``contact = rigid`` the master sets ``mode``
 (No ``from __future__`` import here: with ``newargs`` pythonfmu prepends an import to the
 shipped copy of the script, which would make it a syntax error.)
 """
+import functools
 import math
 
 import numpy as np
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
 
-from vbi_kernels.common.errors import ParameterError, check_finite, check_nonnegative, check_positive, check_whole
+from vbi_kernels.common.errors import check_finite, check_nonnegative, check_positive, check_whole
 from vbi_kernels.common.steppers import make_stepper
 from vbi_kernels.vehicle.kinematics import SpeedLaw
 from vbi_kernels.vehicle.model import Fleet, Vehicle
 from vbi_kernels.vehicle.phases import (COMPLIANT, CONTACT, CONTACT_MODELS, FIELDS, FLIGHT, IMPACT, Inputs, WheelState,
                                         communication_step, initial_state, wheel_outputs)
 from vbi_kernels.vehicle.tyre import Tyre
-from fmus.support import MAX_SUBSTEPS, SlaveSupport, finite_inputs
+from fmus.support import ERROR_ROW, MAX_SUBSTEPS, SlaveSupport, finite_inputs, finite_outputs, problem
 
 PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causality.output
-FIXED, CONT, DISC, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete, Fmi2Initial.exact
+FIXED, CONT, DISC = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete
 
 INPUTS = ("u", "ud", "udd", "P")
 CHECKS = ((check_positive, ("M1", "M2", "k", "g", "v0")), (check_nonnegative, ("c", "offset")),
@@ -67,7 +68,7 @@ VARIABLES = (
     ("a", OUTPUT, CONT, Real, 0.0, "m/s2", "horizontal acceleration"),
     ("gap", OUTPUT, CONT, Real, 0.0, "m", "y1 - u (negative: tyre compressed beyond static)"),
     ("in_contact", OUTPUT, DISC, Integer, 1, None, "1 if the deck carries the wheel at the end of the step"),
-    ("error", OUTPUT, DISC, String, "", None, "'' or the message that stopped the FMU"),
+    ERROR_ROW,
 )
 
 
@@ -82,28 +83,13 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        for name, _, _, _, start, _, _ in VARIABLES:
-            setattr(self, name, start)
         self._t = 0.0
-        # pythonfmu 0.7.0 writes no unit attribute: the unit goes into the description
-        for name, causality, variability, kind, _, unit, text in VARIABLES:
-            extra = {"initial": EXACT} if causality is OUTPUT else {}
-            var = kind(name, causality=causality, variability=variability,
-                       description=f"{text} [{unit}]" if unit else text, **extra)
-            # parameters: a change after initialisation is refused with a warning
-            (self.register_parameter if causality is PARAM else self.register_variable)(var)
+        self.register_table(VARIABLES)
 
     # -- initialisation: check the parameters, static equilibrium on the surface ------------
     def setup(self):
         problems = []
-
-        def check(fn, *args):
-            try:
-                return fn(*args)
-            except ParameterError as exc:
-                problems.append(f"parameter '{exc.field}' = {exc.value!r}: {exc.reason}")
-                return None
-
+        check = functools.partial(problem, problems)
         for fn, names in CHECKS:
             for name in names:
                 check(fn, name, getattr(self, name))
@@ -151,6 +137,4 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         for name, value in wheel_outputs(self._phase, state, u).items():
             setattr(self, name, value)
         self.x, self.v, self.a = float(self._speed.position(t, self.offset)), float(self._speed.speed(t)), float(self.a0)
-        for name in FIELDS + ("gap", "x", "v"):
-            if not math.isfinite(getattr(self, name)):
-                raise FloatingPointError(f"output {name} = {getattr(self, name)!r} is not finite")
+        finite_outputs(self, FIELDS + ("gap", "x", "v"))
