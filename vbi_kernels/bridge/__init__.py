@@ -1,1 +1,1 @@
-"""Bridge kernels: exact multi-span beam modes (dynamic stiffness), roughness, steppers."""
+"""Bridge kernels: exact multi-span beam modes (dynamic stiffness), the modal bridge, roughness, static influence lines."""
