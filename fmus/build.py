@@ -1,6 +1,6 @@
 """Build the bridge and vehicle FMUs (FMI 2.0 co-simulation, pythonfmu) and validate them.
 
-    python build_fmus.py [--out DIR] [--axles N] [--monitors K] [--modal M] [--only NAME] [--force]
+    python build_fmus.py [--out DIR] [--axles N] [--monitors K] [--modal M] [--points P] [--only NAME] [--force]
 
 Each FMU ships its slave script, the slave support (``support.py``) and the kernel
 subpackages it needs, all inside one package whose name is unique to the build
@@ -45,6 +45,7 @@ GUARD = HERE / "guard" / "fmi2_guard.c"   # the FMI front put before pythonfmu's
 BUILD_DIR = ROOT / "build"
 DEFAULT_OUT = BUILD_DIR / "fmus"
 MODAL_SLOTS = 50   # modal output slots q_j, qd_j of a bridge FMU, unless asked for more
+DECK_POINTS = 201  # deck points point_x_p, wd_p of a bridge FMU (deck velocity along the span)
 
 
 @dataclass(frozen=True)
@@ -215,17 +216,19 @@ def guard(fmu: Path) -> None:
 
 
 def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, monitors: int = 8, modal: int = MODAL_SLOTS,
-          names=None, kernels: Path = KERNELS) -> dict:
+          points: int = DECK_POINTS, names=None, kernels: Path = KERNELS) -> dict:
     """Build the FMUs into ``out``; returns {model identifier: path}.
 
-    ``axles``, ``monitors`` and ``modal`` fix the bridge's number of per-axle variable
-    groups, of monitor output slots and of modal output slots (q_j, qd_j); they become the
-    ``__init__`` defaults of the shipped slave.
+    ``axles``, ``monitors``, ``modal`` and ``points`` fix the bridge's number of per-axle
+    variable groups, of monitor output slots, of modal output slots (q_j, qd_j) and of deck
+    points (point_x_p, wd_p, evenly spaced over [0, L]); they become the ``__init__``
+    defaults of the shipped slave.
     ``names`` limits the build to some model identifiers (default: all of ``FMUS``).
     An FMU file is always named ``<model identifier>.fmu``: build different axle counts
     into different folders.
     """
-    for field, value, low in (("axles", axles, 1), ("monitors", monitors, 0), ("modal", modal, 0)):
+    for field, value, low in (("axles", axles, 1), ("monitors", monitors, 0), ("modal", modal, 0),
+                              ("points", points, 0)):
         try:
             check_whole(field, value, low)
         except ParameterError as exc:
@@ -234,7 +237,8 @@ def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, monitors: int
     unknown = [n for n in names if n not in FMUS]
     if unknown:
         raise BuildError(f"unknown FMU(s) {unknown}: choose from {list(FMUS)}")
-    newargs = {"VbiBridge": {"axles": axles, "monitors": monitors, "modal": modal}, "VbiVehicle": {}}
+    newargs = {"VbiBridge": {"axles": axles, "monitors": monitors, "modal": modal, "points": points},
+               "VbiVehicle": {}}
     out = Path(out)
     return {name: build_one(name, out, newargs.get(name, {}), force, kernels=kernels) for name in names}
 
@@ -272,11 +276,14 @@ def main(argv=None) -> int:
     parser.add_argument("--monitors", type=int, default=8, help="monitor output slots of the bridge FMU (default 8)")
     parser.add_argument("--modal", type=int, default=MODAL_SLOTS,
                         help=f"modal output slots q_j, qd_j of the bridge FMU (default {MODAL_SLOTS})")
+    parser.add_argument("--points", type=int, default=DECK_POINTS,
+                        help=f"deck points point_x_p, wd_p of the bridge FMU (default {DECK_POINTS})")
     parser.add_argument("--only", choices=sorted(FMUS), action="append", help="build only this FMU (repeatable)")
     parser.add_argument("--force", action="store_true", help="rebuild even if unchanged")
     args = parser.parse_args(argv)
     try:
-        paths = build(args.out, args.axles, args.force, monitors=args.monitors, modal=args.modal, names=args.only)
+        paths = build(args.out, args.axles, args.force, monitors=args.monitors, modal=args.modal,
+                      points=args.points, names=args.only)
     except BuildError as exc:
         print(f"build_fmus: error: {exc}", file=sys.stderr)
         return 1

@@ -101,6 +101,16 @@ class Instance:
     def get(self, names) -> np.ndarray:
         return np.array(self.fmu.getReal([self.vr[n] for n in names]))
 
+    def get_integer(self, name) -> int:
+        return int(self.fmu.getInteger([self.vr[name]])[0])
+
+    def count(self, prefix) -> int:
+        """How many variables ``prefix1``, ``prefix2``, ... the FMU has (a group's slots)."""
+        n = 0
+        while f"{prefix}{n + 1}" in self.vr:
+            n += 1
+        return n
+
     def error(self) -> str:
         return self.fmu.getString([self.vr["error"]])[0].decode()
 

@@ -11,7 +11,9 @@ __all__ = ["bridge_parameters", "vehicle_parameters"]
 
 
 def bridge_parameters(scenario) -> dict:
-    """The bridge FMU's parameters for a Scenario (the same physics as the monolithic solver)."""
+    """The bridge FMU's parameters for a Scenario (the same physics as the monolithic solver);
+    the axle loads W_i = (M1 + M2) g of the static reference in the order of scenario.vehicles
+    (the FMU's axle i is vehicle i)."""
     beam = scenario.beam
     join = lambda values: " ".join(repr(float(v)) for v in values)  # noqa: E731
     p = dict(spans=join(beam.spans), EI=join(beam.EI), rhoA=join(beam.rhoA), left_end=beam.left,
@@ -22,6 +24,7 @@ def bridge_parameters(scenario) -> dict:
     if extra:
         p["monitor_positions"] = join(extra)
     p.update(fmu_values(scenario.roughness))   # ParameterError for a roughness the FMU cannot take
+    p.update({f"W_{i}": float((v.M1 + v.M2) * scenario.g) for i, v in enumerate(scenario.vehicles, start=1)})
     return p
 
 

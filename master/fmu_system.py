@@ -29,7 +29,9 @@ from vbi_kernels.common.errors import ParameterError
 from .state import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
 from .coupling import make_accelerator
 from .fmi import Instance
+from .crossing import Crossing
 from .fmu_parameters import bridge_parameters, vehicle_parameters
+from .impact import plastic_impulses
 from .solver import SolverError, solve
 
 __all__ = ["CosimSystem", "CosimState", "CouplingError", "CouplingStats", "SCHEMES", "modal_slots", "solve_cosim",
@@ -39,6 +41,11 @@ SCHEMES = ("implicit", "gauss-seidel", "jacobi")
 EPS_STEP = 1e-9          # an instant is a macro step of this fraction: its O(EPS_STEP) difference
                          # from the monolithic solver's limit of a vanishing step stays below 1e-10
 BLOW_UP = 1e3            # contact forces beyond this many axle loads: the coupling diverged
+# A step whose residual has not fallen below 0.9 x its best for STALL iterations, and is
+# within FLOOR x the tolerance, has reached its rounding floor: accepted, and counted.
+# (Measured: a trial step of the impact matching at 20 axle loads, alpha = 0.85 rough on
+# 30 steps, alternates between residuals 1.1e-10 and 1.8e-10 for ever.)
+STALL, FLOOR = 4, 10.0
 FMU_MODE = {AHEAD: 1, CONTACT: 1, GONE: 1, TYRE: 1, FLIGHT: 2, IMPACT: 3}
 
 
@@ -56,6 +63,12 @@ class CosimState(State):
     F_rate: np.ndarray = None   # dF/dt over the last step (N/s): the predictor of the next
     clocks: tuple = ()          # time of each vehicle FMU: one off the bridge is not stepped
     udd: np.ndarray = None      # deck acceleration under each wheel (eq. 4), m/s^2
+    # the bridge FMU's other outputs at this state (docs/interface.md)
+    w_static_min: np.ndarray = None    # lowest static deflection over the step, per monitor (m)
+    M_static_max: np.ndarray = None    # largest static moment over the step, per monitor (N m)
+    wd: np.ndarray = None              # deck velocity at the FMU's points (m/s)
+    kinetic: float = 0.0               # kinetic energy of the bridge (J)
+    mobility: np.ndarray = None        # (N, N) impulse mobility between the wheel points (1/kg)
 
 
 @dataclass
@@ -64,11 +77,13 @@ class CouplingStats:
     iterations: list = field(default_factory=list)
     residuals: list = field(default_factory=list)
     rollbacks: int = 0
+    at_rounding_floor: int = 0   # steps accepted at their rounding floor (STALL, FLOOR)
 
     def summary(self) -> dict:
         it = np.array(self.iterations or [0])
         return dict(scheme=self.scheme, iterations_mean=float(it.mean()), iterations_max=int(it.max()),
                     residual_max=float(max(self.residuals or [0.0])), rollbacks=self.rollbacks,
+                    at_rounding_floor=self.at_rounding_floor,
                     macro_steps=len(self.iterations))
 
 
@@ -83,14 +98,11 @@ def check_cosim_scenario(scenario, scheme, allow_unstable):
     if scheme != "implicit" and scenario.contact == "rigid" and not allow_unstable:
         raise ParameterError("scheme", scheme, "an explicit scheme on rigid contact is the added-mass "
                              "instability (docs/readings.md, Coupling): use 'implicit', or compliant contact")
-    for s in range(len(scenario.vehicles)):
-        if scenario.treatment(s) == "plastic":
-            raise ParameterError("recontact", "plastic", "not available with the co-simulation solver; "
-                                 "use 'impact' (its small-dt limit) or --solver monolithic")
 
 
 class CosimSystem:
-    """The scenario's bridge and vehicles as FMUs, with the system protocol of CoupledSystem."""
+    """The scenario's bridge and vehicles as FMUs, a System (system.py) coupled by the FMUs'
+    contract alone (docs/interface.md): no model of the bridge is built in this process."""
 
     def __init__(self, scenario, *, scheme="implicit", acceleration="iqn-ils", tol=1e-10, max_iter=50,
                  allow_unstable=False, fmu_dir=None):
@@ -102,11 +114,7 @@ class CosimSystem:
         self.scenario, self.scheme, self.tol, self.max_iter = scenario, scheme, tol, max_iter
         self.allow_unstable = allow_unstable      # for reconfigure
         self.acceleration = make_accelerator(acceleration)
-        self.reference = scenario.system()          # geometry, kinematics and modal data
-        ref = self.reference
-        self.bridge, self.fleet, self.speed, self.g = ref.bridge, ref.fleet, ref.speed, ref.g
-        self.weight, self.t_enter, self.t_leave, self.tyre = ref.weight, ref.t_enter, ref.t_leave, ref.tyre
-        self.h_macro = scenario.crossing_time / scenario.steps
+        self._take(scenario)
         self.stats = CouplingStats(scheme if scheme != "implicit" else f"implicit/{self.acceleration.name}")
         N = self.fleet.n
         self.n_modal = modal_slots(scenario.n_modes)
@@ -129,36 +137,79 @@ class CosimSystem:
         self._acc_key = None
 
     # -- set-up ------------------------------------------------------------------------
+    def _take(self, scenario):
+        """What the master itself knows of a scenario: the documented parameters it sets
+        (vehicles, speed law, contact model, time grid), no model of the bridge."""
+        self.scenario = scenario
+        self.fleet, self.speed, self.g = scenario.fleet(), scenario.speed, scenario.g
+        self.weight = self.fleet.weight(self.g)
+        self.tyre = scenario.tyre if scenario.contact == "compliant" else None
+        self.h_macro = scenario.crossing_time / scenario.steps
+
     def _initialize(self, scenario):
-        t0 = float(self.t_enter.min())
+        """Parameters, then the bridge's initialisation; what it says of itself (length, entry
+        level, monitors, modes, points), then the vehicles' on the approach road."""
+        t0 = min(self.speed.time_at(0.0, o) for o in self.fleet.offset)
+        N = self.fleet.n
         self._bridge_fmu.set(bridge_parameters(scenario))
         for s, inst in enumerate(self._vehicle_fmus):
             inst.set(vehicle_parameters(scenario, scenario.vehicles[s]))
-        # vehicles wait on a flat approach at the level of the deck's entry (w = 0 at rest),
-        # in static equilibrium, as the monolithic solver puts them on at y1 = y2 = u(0)
-        self.u_approach = float(np.asarray(scenario.roughness(np.array([0.0]))[0])[0])
         for inst in self._fmus:
             inst.fmu.setupExperiment(startTime=t0)
-            inst.fmu.enterInitializationMode()
+        x, v, a = self.speed.position(t0, self.fleet.offset), self.speed.speed(t0), self.speed.acceleration(t0)
+        problems = self._exit_initialisation(self._bridge_fmu, {
+            **{f"x_{i + 1}": x[i] for i in range(N)}, **{f"v_{i + 1}": v for i in range(N)},
+            **{f"a_{i + 1}": a for i in range(N)}, **{f"F_{i + 1}": 0.0 for i in range(N)}})
+        if not problems:
+            self._read_bridge_layout()
+        # vehicles wait on a flat approach at the level of the deck's entry, in static
+        # equilibrium, as the monolithic solver puts them on at y1 = y2 = u(0)
         for inst in self._vehicle_fmus:
-            inst.set({"u": self.u_approach, "ud": 0.0, "udd": 0.0})
-        x, v, a = self.positions(t0), self.speed.speed(t0), self.speed.acceleration(t0)
-        self._bridge_fmu.set({**{f"x_{i + 1}": x[i] for i in range(self.fleet.n)},
-                    **{f"v_{i + 1}": v for i in range(self.fleet.n)},
-                    **{f"a_{i + 1}": a for i in range(self.fleet.n)},
-                    **{f"F_{i + 1}": 0.0 for i in range(self.fleet.n)}})
-        problems = []
-        for inst in self._fmus:
-            inst.initialised = True      # from here on FMI wants fmi2Terminate before the free
-            try:
-                inst.fmu.exitInitializationMode()
-            except FMICallException as exc:   # fmi2Error: a rejected parameter, named in `error`
-                problems.append(f"{inst.name.split('#')[0]}: {inst.error() or inst.said(exc)}")
+            problems += self._exit_initialisation(inst, {"u": getattr(self, "u_approach", 0.0), "ud": 0.0,
+                                                         "udd": 0.0})
         if problems:
             raise ParameterError("fmu parameters", problems, "rejected by the FMUs")
-        n_mon, n = len(self.scenario.monitors), self.scenario.n_modes
-        self._mon_names = ([f"w_{k}" for k in range(1, n_mon + 1)] + [f"M_{k}" for k in range(1, n_mon + 1)]
-                           + [f"q_{j}" for j in range(1, n + 1)] + [f"qd_{j}" for j in range(1, n + 1)])
+
+    @staticmethod
+    def _exit_initialisation(inst, inputs) -> list:
+        inst.fmu.enterInitializationMode()
+        inst.set(inputs)
+        inst.initialised = True      # from here on FMI wants fmi2Terminate before the free
+        try:
+            inst.fmu.exitInitializationMode()
+        except FMICallException as exc:   # fmi2Error: a rejected parameter, named in `error`
+            return [f"{inst.name.split('#')[0]}: {inst.error() or inst.said(exc)}"]
+        return []
+
+    def _read_bridge_layout(self):
+        """The bridge FMU's own description of itself (docs/interface.md): its length, the
+        level of the approach road, the monitors, modes and deck points in use."""
+        b, N = self._bridge_fmu, self.fleet.n
+        self.length = float(b.get(["length"])[0])
+        self.u_approach = float(b.get(["r_entry"])[0])
+        self.crossing = Crossing(self.speed, self.fleet.offset, self.length)
+        self.t_enter, self.t_leave = self.crossing.t_enter, self.crossing.t_leave
+        n_mon, n = b.get_integer("monitor_count"), b.get_integer("mode_count")
+        self.monitors = tuple(b.get([f"monitor_x_{k}" for k in range(1, n_mon + 1)]))
+        self.deck_points = b.get([f"point_x_{p}" for p in range(1, b.count("point_x_") + 1)])
+        monitors, modes = range(1, n_mon + 1), range(1, n + 1)
+        groups = {"w": [f"w_{k}" for k in monitors], "M": [f"M_{k}" for k in monitors],
+                  "w_static_min": [f"w_static_min_{k}" for k in monitors],
+                  "M_static_max": [f"M_static_max_{k}" for k in monitors],
+                  "q": [f"q_{j}" for j in modes], "qd": [f"qd_{j}" for j in modes],
+                  "wd": [f"wd_{p}" for p in range(1, len(self.deck_points) + 1)], "kinetic": ["kinetic_energy"],
+                  "mobility": [f"mobility_{i}_{l}" for i in range(1, N + 1) for l in range(1, N + 1)]}
+        self._out_names = [name for names in groups.values() for name in names]
+        ends = np.cumsum([0] + [len(names) for names in groups.values()]).tolist()
+        self._out_slices = {key: slice(a, b) for key, a, b in zip(groups, ends, ends[1:])}
+
+    def _bridge_outputs(self) -> dict:
+        """The bridge FMU's outputs now, by group (see _read_bridge_layout)."""
+        values = self._bridge_fmu.get(self._out_names)
+        out = {key: values[part] for key, part in self._out_slices.items()}
+        out["kinetic"] = float(out["kinetic"][0])
+        out["mobility"] = out["mobility"].reshape(self.fleet.n, self.fleet.n)
+        return out
 
     def reconfigure(self, scenario):
         """Simulate ``scenario`` next with the same FMU instances (a parameter sweep).
@@ -184,11 +235,7 @@ class CosimSystem:
             inst.fmu.reset()
             inst.initialised = False
             inst.messages.clear()
-        ref = scenario.system()
-        self.scenario, self.reference = scenario, ref
-        self.bridge, self.fleet, self.speed, self.g = ref.bridge, ref.fleet, ref.speed, ref.g
-        self.weight, self.t_enter, self.t_leave, self.tyre = ref.weight, ref.t_enter, ref.t_leave, ref.tyre
-        self.h_macro = scenario.crossing_time / scenario.steps
+        self._take(scenario)
         self.stats = CouplingStats(self.stats.scheme)
         self.acceleration = make_accelerator(self.acceleration.name)
         self._acc_key = None
@@ -223,49 +270,59 @@ class CosimSystem:
         self.close()
 
     # -- the system protocol -------------------------------------------------------------
-    @property
-    def beam(self):
-        return self.reference.beam
-
-    @property
-    def monitors(self):
-        return self.reference.monitors
-
     def positions(self, t):
-        return self.reference.positions(t)
+        return self.crossing.positions(t)
 
     def kinematic_times(self):
-        return self.reference.kinematic_times()
+        return self.crossing.kinematic_times()
 
     def monitor(self, state):
         return state.w, state.M
 
-    def velocity_field(self, state, x):
-        return self.bridge.velocity_field(state.qd, x)
+    def velocity_profile(self, state):
+        return self.deck_points, state.wd
+
+    def static_peaks(self, before, after):
+        return after.w_static_min, after.M_static_max
 
     def kinetic_energy(self, state):
-        return self.reference.kinetic_energy(state)
+        """The bridge's (its FMU's output) plus the wheels' on or over it (J)."""
+        on = (state.mode != AHEAD) & (state.mode != GONE)
+        return state.kinetic + 0.5 * np.sum(self.fleet.M1[on] * state.y1d[on] ** 2)
+
+    def _plastic_impulses(self, state, s):
+        """(wheels, impulses) of a plastic impact of wheel s, from the bridge FMU's mobility
+        between the wheel points (the striking wheel first, then those in contact)."""
+        wheels = np.concatenate([[s], np.flatnonzero(state.mode == CONTACT)])
+        return wheels, plastic_impulses(state.mobility[np.ix_(wheels, wheels)], self.fleet.M1[wheels],
+                                        state.ud[s] - state.y1d[s])
 
     def plastic_impulse(self, state, s):
         """The plastic impulse (N s), the impact matching's starting point."""
-        return self.reference.plastic_impulse(state, s)
+        return float(self._plastic_impulses(state, s)[1][0])
 
     def plastic(self, state, s):
-        """Not offered: the FMUs take no impulse (check_cosim_scenario refuses 'plastic')."""
-        raise ParameterError("recontact", "plastic", "not available with the co-simulation solver; "
-                             "use 'impact' (its small-dt limit) or --solver monolithic")
+        """The state just after a plastic impact of wheel s, the wheel back on the deck: the
+        re-attach instant with the impulses on the FMUs' J inputs (the deck's and the wheels'
+        velocities jump at its start).  One instant, as the monolithic jump and instant:
+        with Wilson a separate instant for the jump moves the accelerations once more
+        (measured: D_d 5e-5 apart)."""
+        wheels, J = self._plastic_impulses(state, s)
+        impulses = np.zeros(self.fleet.n)
+        impulses[wheels] = J
+        return self.advance(state.with_vehicle(s, mode=CONTACT, pulse=None), 0.0, impulses)
 
     def initial_state(self) -> CosimState:
-        N, n = self.fleet.n, self.bridge.n
+        N = self.fleet.n
         t0 = float(self.t_enter.min())
-        zN, zn = np.zeros(N), np.zeros(n)
-        n_mon = len(self.scenario.monitors)
-        return CosimState(t0, zn, zn, zn, *(zN,) * 9, np.full(N, AHEAD), (None,) * N,
-                          snapshots=tuple(inst.snapshot() for inst in self._fmus), clocks=(t0,) * N, udd=zN,
-                          w=np.zeros(n_mon), M=np.zeros(n_mon))
+        zN = np.zeros(N)
+        out = self._bridge_outputs()
+        return CosimState(t0, out["q"], out["qd"], np.zeros_like(out["q"]), *(zN,) * 9, np.full(N, AHEAD),
+                          (None,) * N, snapshots=tuple(inst.snapshot() for inst in self._fmus), clocks=(t0,) * N,
+                          udd=zN, **{k: v for k, v in out.items() if k not in ("q", "qd")})
 
     def enter_and_leave(self, state, tol):
-        entering, leaving = self.reference.arrivals(state, tol)
+        entering, leaving = self.crossing.arrivals(state, tol)
         if not (len(entering) or len(leaving)):
             return state
         mode, F = state.mode.copy(), state.F.copy()
@@ -282,19 +339,26 @@ class CosimSystem:
         return self.advance(state, 0.0)
 
     # -- the macro step ------------------------------------------------------------------
-    def advance(self, state: CosimState, h: float) -> CosimState:
+    def advance(self, state: CosimState, h: float, impulses=None) -> CosimState:
         """One macro step of h (s), or an instant for h = 0: checkpoint -> pass -> residual
         -> accelerate -> pass ... -> accept.  The FMUs take inputs as their values at the end
-        of the step, so the converged iteration satisfies the monolithic solver's equations."""
+        of the step, so the converged iteration satisfies the monolithic solver's equations.
+        ``impulses`` (N,): impulses of the deck on the wheels (N s, up on the wheel) applied
+        at the step's start (the FMUs' J inputs; a plastic impact)."""
         if h == 0.0:
             h = EPS_STEP * self.h_macro
-        step = self._plan(state, h)
+        step = self._plan(state, h, impulses)
         F = self._first_guess(step)
         deck, pc = self._pass(step, F)
         iterations, residual = 1, 0.0
         if self.scheme == "implicit" and len(step.unknown):
             self._new_window(step)
+            best, stalled = math.inf, 0
             while (residual := self._residual(step, F, pc)) > self.tol:
+                best, stalled = (residual, 0) if residual < 0.9 * best else (best, stalled + 1)
+                if stalled >= STALL and residual <= FLOOR * self.tol:
+                    self.stats.at_rounding_floor += 1
+                    break
                 if iterations >= self.max_iter:
                     raise CouplingError(f"at t = {step.t0:.9g} s the interface did not converge in {iterations} "
                                         f"iterations: residual {residual:.3g} (relative to the axle load or the force), "
@@ -311,7 +375,7 @@ class CosimSystem:
             self.stats.residuals.append(residual)
         return self._accept(step, F, deck)
 
-    def _plan(self, state, h) -> "_MacroStep":
+    def _plan(self, state, h, impulses=None) -> "_MacroStep":
         """What stays fixed over the step: times, modes, the FMUs that step, the kinematic inputs."""
         t0, mode = state.t, state.mode
         on = (mode != AHEAD) & (mode != GONE)
@@ -323,7 +387,8 @@ class CosimSystem:
         # road, so a late catch-up step is exact; one gone is left behind)
         return _MacroStep(state=state, t0=t0, h=h, on=on, stepped=on | (mode == IMPACT),
                           unknown=np.flatnonzero((mode == CONTACT) | (mode == TYRE)),
-                          kinematics=kinematics, fmu_mode=[FMU_MODE[int(m)] for m in mode])
+                          kinematics=kinematics, fmu_mode=[FMU_MODE[int(m)] for m in mode],
+                          impulses=np.zeros(self.fleet.n) if impulses is None else np.asarray(impulses, dtype=float))
 
     def _first_guess(self, step) -> np.ndarray:
         """Wheel forces to pass first: on the approach the load on the road, in contact the
@@ -355,7 +420,9 @@ class CosimSystem:
         the deck it returns; (deck motion (3, N), contact forces p_c (N,))."""
         self._checkpoint(step, rollback)
         state, on, N = step.state, step.on, self.fleet.n
-        self._bridge_fmu.set({**step.kinematics, **{f"F_{i}": F[i - 1] for i in self._idx}})
+        J = step.impulses   # set on every pass: a nonzero J acts at the start of every step
+        self._bridge_fmu.set({**step.kinematics, **{f"F_{i}": F[i - 1] for i in self._idx},
+                              **{f"J_{i}": J[i - 1] for i in self._idx}})
         self._bridge_fmu.step(step.t0, step.h)
         deck = self._bridge_fmu.get([f"{q}_{i}" for q in ("u", "ud", "udd") for i in self._idx]).reshape(3, N)
         deck[:, ~on] = 0.0        # off the bridge: a flat, rigid road at the deck's entry level
@@ -366,7 +433,7 @@ class CosimSystem:
         for s in np.flatnonzero(step.stepped):
             vehicle = self._vehicle_fmus[s]
             vehicle.set({"u": seen[0, s], "ud": seen[1, s], "udd": seen[2, s], "mode": step.fmu_mode[s],
-                         "P": F[s] if state.mode[s] == IMPACT else 0.0})
+                         "P": F[s] if state.mode[s] == IMPACT else 0.0, "J": J[s]})
             vehicle.step(step.t0, step.h)
             pc[s] = vehicle.get(["p_c"])[0]
         return deck, pc
@@ -407,7 +474,7 @@ class CosimSystem:
 
     def _accept(self, step, F, deck) -> CosimState:
         """The accepted step: new snapshots and the outputs (vehicles not stepped keep theirs)."""
-        state, t1, mode = step.state, step.t1, step.state.mode
+        state, t1 = step.state, step.t1
         snaps = [self._bridge_fmu.snapshot()] + list(state.snapshots[1:])
         clocks = list(state.clocks)
         vals = np.array([state.y1, state.y1d, state.y1dd, state.y2, state.y2d, state.y2dd])
@@ -415,16 +482,14 @@ class CosimSystem:
             snaps[1 + s] = self._vehicle_fmus[s].snapshot()
             clocks[s] = t1
             vals[:, s] = self._vehicle_fmus[s].get(["y1", "y1d", "y1dd", "y2", "y2d", "y2dd"])
-        mon = self._bridge_fmu.get(self._mon_names)
-        n_mon, n = len(self.scenario.monitors), self.scenario.n_modes
-        q, qd = mon[2 * n_mon:2 * n_mon + n], mon[2 * n_mon + n:]
+        out = self._bridge_outputs()
         on = step.on
         u, ud, udd = (np.where(on, row, 0.0) for row in deck)
         F_out = np.where(on, F, 0.0)
         rate = (F_out - state.F) / step.h if self._is_step(step.h) else state.F_rate
         return replace(state, t=t1, F_rate=rate, clocks=tuple(clocks), udd=udd, y1=vals[0], y1d=vals[1],
                        y1dd=vals[2], y2=vals[3], y2d=vals[4], y2dd=vals[5], u=u, ud=ud, F=F_out,
-                       snapshots=tuple(snaps), w=mon[:n_mon], M=mon[n_mon:2 * n_mon], q=q, qd=qd)
+                       snapshots=tuple(snaps), **out)
 
 
 @dataclass(frozen=True)
@@ -439,6 +504,7 @@ class _MacroStep:
     unknown: np.ndarray     # indices of the wheels whose force is iterated (contact, tyre)
     kinematics: dict        # the bridge FMU's x_i, v_i, a_i at the step's start
     fmu_mode: list          # the vehicle FMUs' mode input
+    impulses: np.ndarray    # the FMUs' J inputs: impulses at the step's start (N s), mostly 0
 
     @property
     def t1(self) -> float:

@@ -19,7 +19,7 @@ from scipy.optimize import minimize
 
 from vbi_kernels.common.errors import ParameterError, check_positive, check_whole
 
-__all__ = ["Pulse", "ImpactSettings", "ImpactOutcome", "ImpactSolution", "compatibility", "match_impact"]
+__all__ = ["plastic_impulses", "Pulse", "ImpactSettings", "ImpactOutcome", "ImpactSolution", "compatibility", "match_impact"]
 
 PULSE_SHAPES = ("linear", "sine")
 # the constraints of compatibility(), one slot each for SLSQP
@@ -226,3 +226,16 @@ def recontact_criteria(y1: float, u: float, s: ImpactSettings, slack: float = 1e
     if y1 <= 0 <= u:
         return max(u, abs(y1)) <= s.zeta4
     return abs(y1 - u) <= s.zeta4
+
+
+def plastic_impulses(mobility, M1, approach: float) -> np.ndarray:
+    """The impulses (N s, up on each wheel, down on the deck) of a perfectly plastic impact of
+    the first of the wheels: its approach velocity (deck minus wheel, m/s) is closed while
+    the others, in contact, stay on the deck (docs/readings.md, Impact).
+
+    mobility : (n, n) impulse mobility of the bare deck between the wheel points (1/kg),
+        the bridge FMU's ``mobility_i_l``; M1 : (n,) the wheels' masses (kg).
+    """
+    target = np.zeros(len(M1))
+    target[0] = approach
+    return np.linalg.solve(np.diag(1.0 / np.asarray(M1, dtype=float)) + mobility, target)

@@ -20,10 +20,14 @@ from dataclasses import replace
 
 import numpy as np
 
+from fmus.build import DECK_POINTS
 from vbi_kernels.bridge.modal import ModalBridge
+from vbi_kernels.bridge.static import StaticReference
 from vbi_kernels.vehicle.phases import WheelState, contact_step, free_step
 from vbi_kernels.vehicle.tyre import tyre_force
 
+from .crossing import Crossing
+from .impact import plastic_impulses
 from .state import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
 
 __all__ = ["CoupledSystem"]
@@ -42,14 +46,19 @@ class CoupledSystem:
         self.bridge, self.fleet, self.speed, self.g, self.tyre = bridge, fleet, speed, g, tyre
         self.stepper = bridge.stepper
         self.weight = fleet.weight(g)
-        length = bridge.modes.beam.length
-        self.t_enter = np.array([speed.time_at(0.0, o) for o in fleet.offset])
-        self.t_leave = np.array([speed.time_at(length, o) for o in fleet.offset])
+        self.crossing = Crossing(speed, fleet.offset, bridge.modes.beam.length)
+        self.t_enter, self.t_leave = self.crossing.t_enter, self.crossing.t_leave
+        self.static = StaticReference(bridge.modes.beam, bridge.monitors)
+        self.deck_points = np.linspace(0.0, self.length, DECK_POINTS)
 
     # -- what the solver loop and the recorder read (the co-simulation system has the same) --
     @property
     def beam(self):
         return self.bridge.modes.beam
+
+    @property
+    def length(self) -> float:
+        return self.bridge.modes.beam.length
 
     @property
     def monitors(self):
@@ -59,9 +68,20 @@ class CoupledSystem:
         """Deflection (m) and sagging moment (N m) at the monitor points."""
         return self.bridge.monitor(state.q)
 
-    def velocity_field(self, state: State, x) -> np.ndarray:
-        """Deck velocity dw/dt (m/s) at positions x (m)."""
-        return self.bridge.velocity_field(state.qd, x)
+    def velocity_profile(self, state: State):
+        """Deck velocity dw/dt (m/s) along the span: (positions (m), velocities), at the
+        points of the bridge FMU's default build."""
+        return self.deck_points, self.bridge.velocity_field(state.qd, self.deck_points)
+
+    def static_peaks(self, before, after: State):
+        """The lowest static deflection and largest static moment at the monitors under the
+        axle loads, over the step from ``before`` to ``after`` (None: at ``after``'s instant)."""
+        if before is None:
+            w, M = self.static.response(self.positions(after.t), self.weight)
+            return w, M
+        t0 = before.t
+        return self.static.step_extremes(self.positions(t0), self.speed.speed(t0), self.speed.acceleration(t0),
+                                         after.t - t0, self.weight)
 
     def kinetic_energy(self, state: State) -> float:
         """Bridge plus the wheels on or over it (J); the bodies' velocities never jump."""
@@ -69,11 +89,13 @@ class CoupledSystem:
         return 0.5 * np.sum(self.bridge.modes.mass * state.qd**2) + 0.5 * np.sum(self.fleet.M1[on] * state.y1d[on]**2)
 
     def plastic(self, state: State, s: int) -> State:
-        """The state just after a perfectly plastic impact of wheel s."""
+        """The state just after a perfectly plastic impact of wheel s, the wheel back on the
+        deck: the velocity jumps, then the re-attach instant."""
         J, wheels, dqd = self.plastic_impulses(state, s)
         y1d = state.y1d.copy()
         y1d[wheels] += J / self.fleet.M1[wheels]
-        return replace(state, qd=state.qd + dqd, y1d=y1d)
+        kicked = replace(state, qd=state.qd + dqd, y1d=y1d)
+        return self.instant(kicked.with_vehicle(s, mode=CONTACT, pulse=None))
 
     def plastic_impulse(self, state: State, s: int) -> float:
         """The impulse (N s) of a perfectly plastic impact of wheel s."""
@@ -81,7 +103,7 @@ class CoupledSystem:
 
     # -- kinematics -------------------------------------------------------------------
     def positions(self, t) -> np.ndarray:
-        return self.speed.position(t, self.fleet.offset)
+        return self.crossing.positions(t)
 
     def initial_state(self) -> State:
         n, N = self.bridge.n, self.fleet.n
@@ -90,21 +112,13 @@ class CoupledSystem:
 
     def kinematic_times(self) -> np.ndarray:
         """Sorted entry and exit times of all vehicles (s)."""
-        return np.unique(np.concatenate([self.t_enter, self.t_leave]))
-
-    def arrivals(self, state: State, tol: float):
-        """Indices of the vehicles reaching the bridge, and of those reaching its far end, at
-        ``state.t`` (within ``tol`` s)."""
-        t = state.t
-        entering = np.flatnonzero((state.mode == AHEAD) & (self.t_enter <= t + tol))
-        leaving = np.flatnonzero((state.mode != GONE) & (state.mode != AHEAD) & (self.t_leave <= t + tol))
-        return entering, leaving
+        return self.crossing.kinematic_times()
 
     def enter_and_leave(self, state: State, tol: float) -> State:
         """Vehicles reaching the bridge at ``state.t`` come on in static equilibrium, wheel on
         the deck; those reaching its far end leave it.  An instant (see ``instant``) if anything changed."""
         t = state.t
-        entering, leaving = self.arrivals(state, tol)
+        entering, leaving = self.crossing.arrivals(state, tol)
         if not (len(entering) or len(leaving)):
             return state
         mode, F = state.mode.copy(), state.F.copy()
@@ -237,8 +251,6 @@ class CoupledSystem:
         """
         wheels = np.concatenate([[s], np.flatnonzero(state.mode == CONTACT)])
         phi = self.bridge.modes.shapes(self.positions(state.t)[wheels], (0,))[0]
-        mobility = np.diag(1.0 / self.fleet.M1[wheels]) + phi.T @ (phi / self.bridge.modes.mass[:, None])
-        target = np.zeros(len(wheels))
-        target[0] = state.ud[s] - state.y1d[s]
-        J = np.linalg.solve(mobility, target)
+        J = plastic_impulses(phi.T @ (phi / self.bridge.modes.mass[:, None]), self.fleet.M1[wheels],
+                             state.ud[s] - state.y1d[s])
         return J, wheels, -(phi @ J) / self.bridge.modes.mass

@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vbi_kernels.bridge.static import influence_lines
 
 from .state import AHEAD, GONE, TYRE
 
@@ -124,23 +123,14 @@ def atomic_write(path, data):
     os.replace(tmp, path)
 
 
-def magnification(beam, monitors, weights, offsets, speed, t, w, M, crossing_time):
+def magnification(static_w, static_M, t, w, M, crossing_time):
     """D_d, D_m per monitor: dynamic maximum over the crossing / static maximum.
 
-    The static maxima come from exact influence lines for the same axle loads, sampled
-    at the recorded times and at the instants an axle stands on a monitor point, so a
-    single load on a simple span gives exactly (m1+m2) g l^3/48EI and (m1+m2) g l/4.
+    ``static_w`` (downward, m) and ``static_M`` (N m) are the static maxima under the same
+    axle loads: the system's ``static_peaks`` over every recorded step, which include the
+    instants an axle stands on a monitor point, so a single load on a simple span gives
+    exactly (m1+m2) g l^3/48EI and (m1+m2) g l/4.
     """
-    length = beam.length
-    at_monitor = [speed.time_at(xm, o) for xm in monitors for o in offsets]
-    times = np.unique(np.concatenate([t[t <= crossing_time], at_monitor]))
-    x = speed.position(times[:, None], np.asarray(offsets)[None, :])  # (K, N)
-    on = (x >= 0.0) & (x <= length)
-    il_w, il_M = influence_lines(beam, np.asarray(monitors), np.clip(x, 0.0, length).ravel())
-    loads = (np.asarray(weights)[None, :] * on).ravel()
-    static_w = -(il_w * loads).reshape(len(monitors), *x.shape).sum(-1)   # downward positive
-    static_M = (il_M * loads).reshape(len(monitors), *x.shape).sum(-1)
-    static_w, static_M = static_w.max(axis=1), static_M.max(axis=1)
     crossing = t <= crossing_time * (1 + 1e-12)
     Dd = (-w[:, crossing]).max(axis=1) / static_w
     Dm = M[:, crossing].max(axis=1) / static_M
@@ -155,8 +145,16 @@ class Recorder:
         self.rows = []
         self.separations, self.impacts = [], []
         self._open = {}
+        self._last = None                       # the state added last
+        self._static = None                     # (lowest static w, largest static M) so far
 
     def add(self, state):
+        # the static reference over the step from the last state to this one (the system's
+        # own: exact influence lines here, the bridge FMU's outputs in co-simulation)
+        w_min, M_max = self.system.static_peaks(self._last, state)
+        self._static = (w_min, M_max) if self._static is None else (np.minimum(self._static[0], w_min),
+                                                                      np.maximum(self._static[1], M_max))
+        self._last = state
         w, M = self.system.monitor(state)
         self.rows.append((state.t, w, M, state.F.copy(), state.y1.copy(), state.y2.copy(),
                           self.system.positions(state.t), state.mode.copy(),
@@ -174,7 +172,7 @@ class Recorder:
     def separation_ended(self, s, t, x):
         rec = self._open.pop(s, None)
         if rec is not None:
-            length = self.system.beam.length
+            length = self.system.length
             rec.update(t_end=t, x_end=x, xi_start=rec["x_start"] / length, xi_end=x / length)
             self.separations.append(rec)
 
@@ -195,15 +193,14 @@ class Recorder:
             arr.T for arr in (w, M, F, y1, y2, x, mode, q, qd, y1d, y2d, y1dd, y2dd))
         self._tyre_separations(t, F, x, mode)
         for s in list(self._open):   # still in the air when leaving: ends at the exit
-            self.separation_ended(s, float(system.t_leave[s]), system.beam.length)
+            self.separation_ended(s, float(system.t_leave[s]), system.length)
         crossing_time = float(system.t_leave.max())
-        Dd_p, Dm_p, sw, sM = magnification(system.beam, system.monitors, system.weight,
-                                           system.fleet.offset, system.speed, t, w, M, crossing_time)
+        Dd_p, Dm_p, sw, sM = magnification(-self._static[0], self._static[1], t, w, M, crossing_time)
         on = (mode != AHEAD) & (mode != GONE) & (t[None, :] <= crossing_time)
         ratio = np.where(on, F / system.weight[:, None], np.inf)
         return Result(t=t, w=w, M=M, pc=F, y1=y1, y2=y2, x=x, mode=mode,
                       monitors=np.asarray(system.monitors), crossing_time=crossing_time,
-                      length=system.beam.length, Dd=float(Dd_p.max()), Dm=float(Dm_p.max()),
+                      length=system.length, Dd=float(Dd_p.max()), Dm=float(Dm_p.max()),
                       Dd_points=Dd_p, Dm_points=Dm_p, static_w=sw, static_M=sM,
                       min_contact_force_ratio=float(ratio.min()),
                       separations=sorted(self.separations, key=lambda r: (r["t_start"], r["vehicle"])),

@@ -24,7 +24,6 @@ __all__ = ["solve", "SolverError", "SOLVERS"]
 SOLVERS = ("cosim", "monolithic")
 
 MAX_EVENTS_PER_STEP = 200
-VELOCITY_POINTS = 201
 _FINITE = ("q", "qd", "qdd", "y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "u", "ud", "F")
 
 
@@ -63,8 +62,6 @@ class _Runner:
         self.state = replace(system.initial_state(), t=self.t0)
         self.recorder = Recorder(system)
         self.n_steps = 0
-        length = system.beam.length
-        self.x_grid = np.linspace(0.0, length, VELOCITY_POINTS)
 
     def run(self, progress):
         system = self.system
@@ -160,7 +157,7 @@ class _Runner:
         t2, x2 = before.t, float(system.positions(before.t)[s])
         self.recorder.separation_ended(s, t2, x2)
         approach = float(before.ud[s] - before.y1d[s])
-        record = dict(vehicle=int(s), t=t2, x=x2, xi=x2 / system.beam.length,
+        record = dict(vehicle=int(s), t=t2, x=x2, xi=x2 / system.length,
                       approach_velocity=approach, kind=self.scenario.treatment(s),
                       criteria_met=bool(recontact_criteria(before.y1[s], before.u[s], self.scenario.impact)))
         if self.scenario.treatment(s) == "no-impact":
@@ -168,10 +165,9 @@ class _Runner:
             return
         J = system.plastic_impulse(before, s)
         if self.scenario.treatment(s) == "plastic":
-            kicked = system.plastic(before, s)
-            after = self.attach(kicked, s)
+            after = system.plastic(before, s)
             record.update(impulse=J, dt=0.0, p_im=None, p_c_after=float(after.F[s]),
-                          energy_loss=system.kinetic_energy(before) - system.kinetic_energy(kicked))
+                          energy_loss=system.kinetic_energy(before) - system.kinetic_energy(after))
         else:
             solution, states = self.match(before, s, J, approach)
             for st in states:
@@ -182,8 +178,8 @@ class _Runner:
                           plastic_impulse=J, success=solution.success,
                           message=solution.message, violation=solution.violation,
                           constraints=solution.constraints, evaluations=solution.nfev)
-        record["velocity"] = dict(x=self.x_grid, before=system.velocity_field(before, self.x_grid),
-                                  after=system.velocity_field(after, self.x_grid))
+        x, v_before = system.velocity_profile(before)
+        record["velocity"] = dict(x=x, before=v_before, after=system.velocity_profile(after)[1])
         self.recorder.impacts.append(record)
         self.accept(after)
 

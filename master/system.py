@@ -23,9 +23,7 @@ class System(Protocol):
     """A bridge, a fleet of vehicles and a speed law, advanced one step at a time."""
 
     # -- what it is made of (read by the loop and the recorder) -------------------------
-    beam: object            # vbi_kernels.bridge.beam.Beam: spans, stiffness, length (m)
-    fleet: object           # vbi_kernels.vehicle.model.Fleet: masses, springs, offsets
-    speed: object           # vbi_kernels.vehicle.kinematics.SpeedLaw
+    length: float           # total length of the bridge (m)
     weight: np.ndarray      # static axle loads (M1 + M2) g (N)
     t_enter: np.ndarray     # time each vehicle reaches x = 0 (s)
     t_leave: np.ndarray     # time each vehicle reaches the far end (s)
@@ -58,14 +56,21 @@ class System(Protocol):
         impact matching's starting point."""
 
     def plastic(self, state: State, s: int) -> State:
-        """The state just after a perfectly plastic impact of wheel s (velocities jump)."""
+        """The state just after a perfectly plastic impact of wheel s, back on the deck (the
+        velocities jump, then the re-attach instant)."""
 
     # -- outputs ----------------------------------------------------------------------------
     def monitor(self, state: State):
         """Deflection (m) and sagging moment (N m) at the monitor points."""
 
-    def velocity_field(self, state: State, x) -> np.ndarray:
-        """Deck velocity dw/dt (m/s) at positions x (m)."""
+    def velocity_profile(self, state: State):
+        """Deck velocity dw/dt along the span: (positions (m), velocities (m/s))."""
+
+    def static_peaks(self, before: State | None, after: State):
+        """The static reference of D_d and D_m over the step from ``before`` to ``after``
+        (None: at ``after``'s instant): the lowest static deflection (m, up) and the largest
+        static sagging moment (N m) at each monitor under the axle loads, at the step's end
+        and at every instant inside it at which an axle stands on a monitor point."""
 
     def kinetic_energy(self, state: State) -> float:
         """Bridge plus the wheels on or over it (J)."""

@@ -52,11 +52,17 @@ TYRE_PY = "vbi_kernels/vehicle/tyre.py"
 
 MUTATIONS = (
     # ---- the ones that once survived the suite (audit) ----------------------------------
-    Mutation("results-static-M-x1.02", "master/results.py",
-             "static_M = (il_M * loads).reshape(len(monitors), *x.shape).sum(-1)",
-             "static_M = 1.02 * (il_M * loads).reshape(len(monitors), *x.shape).sum(-1)",
+    Mutation("results-static-M-x1.02", "vbi_kernels/bridge/static.py",
+             "return (il_w.reshape(shape) * P).sum(-1), (il_M.reshape(shape) * P).sum(-1)",
+             "return (il_w.reshape(shape) * P).sum(-1), 1.02 * (il_M.reshape(shape) * P).sum(-1)",
              "factor", "the static moment reference of D_m 2 % high: every D_m 2 % low",
-             (REFS, MONO, STATIC)),
+             (REFS, MONO, STATIC, FMU_B)),
+    Mutation("static-peaks-step-ends-only", "vbi_kernels/bridge/static.py",
+             "return w[:, 0], M[:, 0], w.min(axis=1), M.max(axis=1)",
+             "return w[:, 0], M[:, 0], w[:, 0], M[:, 0]",
+             "sampling", "the static reference of D_d, D_m taken at step ends only: an axle standing on a "
+             "monitor point between two steps is missed (both solvers, the bridge FMU)",
+             (STATIC, FMU_B, MONO)),
     Mutation("bridge-monitor-EI-span1", BRIDGE,
              "EI = np.asarray(self.modes.beam.EI)[self.modes.beam.locate(np.asarray(monitors))[0]]",
              "EI = np.asarray(self.modes.beam.EI)[0 * self.modes.beam.locate(np.asarray(monitors))[0]]",
@@ -214,10 +220,27 @@ MUTATIONS = (
              "sign", "plastic impact pushes the deck up instead of down (momentum not balanced)",
              (MONO, IMPACT)),
     Mutation("coupled-plastic-mobility-2m", "master/monolithic.py",
-             "mobility = np.diag(1.0 / self.fleet.M1[wheels]) + phi.T @ (phi / self.bridge.modes.mass[:, None])",
-             "mobility = np.diag(1.0 / self.fleet.M1[wheels]) + phi.T @ (phi / (2 * self.bridge.modes.mass[:, None]))",
+             "J = plastic_impulses(phi.T @ (phi / self.bridge.modes.mass[:, None]), self.fleet.M1[wheels],",
+             "J = plastic_impulses(phi.T @ (phi / (2 * self.bridge.modes.mass[:, None])), self.fleet.M1[wheels],",
              "factor", "the deck's point mobility halved in the plastic impulse (effective mass doubled)",
              (MONO, IMPACT)),
+
+    Mutation("fmu-bridge-impulse-sign", BRIDGE,
+             "return qd - dqd.reshape(dqd.shape + (1,) * (qd.ndim - dqd.ndim))",
+             "return qd + dqd.reshape(dqd.shape + (1,) * (qd.ndim - dqd.ndim))",
+             "sign", "the bridge FMU's impulse input pushes the deck up (a plastic impact through the FMUs)",
+             (MODAL, FMU_B, "tests/test_cosim.py::test_plastic_impacts_through_the_fmus_equal_the_monolithic_solver")),
+    Mutation("fmu-vehicle-impulse-twice", "vbi_kernels/vehicle/phases.py",
+             "return replace(state, y1d=wheels_first(y1d) + wheels_first(J) / wheels_first(np.asarray(fleet.M1)))",
+             "return replace(state, y1d=wheels_first(y1d) + 2 * wheels_first(J) / wheels_first(np.asarray(fleet.M1)))",
+             "factor", "the vehicle FMU's impulse input doubled on the wheel",
+             (VEHICLE, FMU_V, "tests/test_cosim.py::test_plastic_impacts_through_the_fmus_equal_the_monolithic_solver")),
+    Mutation("cosim-plastic-no-cross-terms", "master/fmu_system.py",
+             "return wheels, plastic_impulses(state.mobility[np.ix_(wheels, wheels)], self.fleet.M1[wheels],",
+             "return wheels, plastic_impulses(np.diag(np.diag(state.mobility)[wheels]), self.fleet.M1[wheels],",
+             "coupling", "the plastic impulse through the FMUs ignores the mobility between wheels (only the "
+             "diagonal): wrong with two wheels on the deck",
+             ("tests/test_cosim.py::test_plastic_impacts_through_the_fmus_equal_the_monolithic_solver",)),
 
     # ---- events and impacts -----------------------------------------------------------------
     Mutation("events-bracket-start-0.1", "master/events.py",

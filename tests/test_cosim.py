@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from master.state import FLIGHT
+from master.state import CONTACT, FLIGHT
 from master.fmu_system import CosimSystem, CouplingError, solve_cosim
 from master.impact import ImpactSettings
 from master.solver import SolverError, solve
@@ -272,3 +272,74 @@ def test_hard_impacts_on_a_coarse_grid_are_not_taken_for_a_blow_up():
     result = solve_cosim(sc)
     assert result.t[-1] == pytest.approx(sc.crossing_time + sc.free_time, rel=1e-6)   # ran to the end
     assert len(result.impacts) > 5 and np.isfinite(result.Dd)
+
+
+def test_the_cosimulation_builds_no_model_of_the_bridge_in_the_master(monkeypatch):
+    """The master couples the FMUs by their contract alone (docs/interface.md): with this
+    process's own modal solver, mode shapes, influence lines, roughness and bridge step made
+    to raise (the FMUs run their own bundled copies), the co-simulation runs and gives the
+    monolithic solver's D_d, D_m, events and impacts, with three vehicles on the deck."""
+    import vbi_kernels.bridge.modal as modal
+    import vbi_kernels.bridge.modes as modes
+    import vbi_kernels.bridge.roughness as roughness
+    import vbi_kernels.bridge.static as static
+    import master.scenario
+
+    sc = paper_scenario(0.72, rough=True, recontact="impact")
+    cases = [(s, solve(s)) for s in (sc, _convoy(sc, "impact"))]
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the master process used its own model of the bridge")
+
+    for owner, name in ((modal.ModalBridge, "__post_init__"), (modal.ModalBridge, "step"),
+                        (modal.ModalBridge, "advance"), (modal.ModalBridge, "surface"),
+                        (modes.Modes, "shapes"), (modes, "modal_basis"), (master.scenario, "modal_basis"),
+                        (static, "influence_lines"), (static.StaticReference, "response"),
+                        (static.StaticReference, "step_extremes"), (roughness.Harmonic, "__call__"),
+                        (roughness.ISO8608, "__call__"), (roughness.Profile, "__call__")):
+        monkeypatch.setattr(owner, name, forbidden)
+    for scenario, mono in cases:
+        co = solve_cosim(scenario)
+        assert co.Dd == pytest.approx(mono.Dd, rel=RTOL_IMPACT) and co.Dm == pytest.approx(mono.Dm, rel=RTOL_IMPACT)
+        same_events(mono, co, EVENT_TOL_IMPACT)
+        same_pulses(mono, co)
+        np.testing.assert_allclose(co.static_w, mono.static_w, rtol=1e-12)
+        np.testing.assert_allclose(co.static_M, mono.static_M, rtol=1e-12)
+        assert len(mono.impacts) > 0
+        for a, b in zip(mono.impacts, co.impacts):   # Fig. 12's velocity profiles, from the FMU's points
+            np.testing.assert_allclose(b["velocity"]["x"], a["velocity"]["x"], rtol=1e-12, atol=1e-12)
+            scale = np.abs(a["velocity"]["before"]).max()
+            np.testing.assert_allclose(b["velocity"]["before"], a["velocity"]["before"], rtol=0,
+                                       atol=max(1e-6 * scale, 1e-12))
+    assert len(cases[1][1].impacts) > 0 or len(cases[1][1].separations) > 0
+
+
+def _convoy(sc, recontact):
+    """The paper's vehicle and two others behind it: three wheels on the deck at once."""
+    return Scenario(beam=sc.beam, vehicles=(*sc.vehicles, Vehicle(2.0e4, 8.0e4, 1.1e7, 2.5e5, offset=9.0),
+                                            Vehicle(3.0e4, 1.2e5, 1.7e7, 3.5e5, offset=17.0)),
+                    speed=sc.speed, roughness=sc.roughness, n_modes=sc.n_modes, steps=sc.steps, recontact=recontact)
+
+
+@pytest.mark.parametrize("convoy", [False, True], ids=["one vehicle", "three vehicles"])
+def test_plastic_impacts_through_the_fmus_equal_the_monolithic_solver(convoy):
+    """--recontact plastic through the FMUs' impulse inputs, with the bridge FMU's mobility
+    between every wheel on the deck: the monolithic solver's D_d and D_m to 1e-6, the same
+    events, the same impulses and energy losses (an instant of 1e-9 h against none)."""
+    sc = paper_scenario(0.72, rough=True, recontact="plastic")
+    sc = _convoy(sc, "plastic") if convoy else sc
+    mono, co = solve(sc), solve_cosim(sc)
+    assert len(mono.impacts) > 0 and len(co.impacts) == len(mono.impacts)
+    assert co.Dd == pytest.approx(mono.Dd, rel=1e-6) and co.Dm == pytest.approx(mono.Dm, rel=1e-6)
+    same_events(mono, co, 1e-6)
+    for a, b in zip(mono.impacts, co.impacts):
+        assert b["t"] == pytest.approx(a["t"], abs=1e-9)
+        assert b["impulse"] == pytest.approx(a["impulse"], rel=1e-6)
+        assert b["energy_loss"] == pytest.approx(a["energy_loss"], rel=1e-5)
+    if convoy:   # some impact lands while another wheel rides the deck: the cross terms act
+        shared = 0
+        for imp in mono.impacts:
+            k = int(np.searchsorted(mono.t, imp["t"]))
+            others = [s for s in range(len(sc.vehicles)) if s != imp["vehicle"]]
+            shared += any(mono.mode[s, k] == CONTACT for s in others)
+        assert shared > 0

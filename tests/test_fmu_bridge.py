@@ -27,12 +27,18 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:   # build_fmus.py lives at the top of the repository
     sys.path.insert(0, str(ROOT))
 import build_fmus  # noqa: E402
+from master.fmu_parameters import bridge_parameters
 from master.state import CONTACT
 from master.solver import solve
-from master.scenario import paper_scenario
+from master.scenario import Scenario, paper_scenario
 from vbi_kernels.bridge.beam import Beam
+from vbi_kernels.bridge.modal import ModalBridge, travel
 from vbi_kernels.bridge.modes import modal_basis
 from vbi_kernels.bridge.roughness import make_roughness
+from vbi_kernels.bridge.static import StaticReference, influence_lines
+from vbi_kernels.common.steppers import make_stepper
+from vbi_kernels.vehicle.kinematics import SpeedLaw
+from vbi_kernels.vehicle.model import Vehicle
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 SPAN, EI, RHOA = 25.0, 5.0e10, 1.0e4
@@ -184,32 +190,54 @@ def test_validation_and_model_description(built):
         assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
         var = {v.name: v for v in md.modelVariables}
         per_axle = {f"{n}_{i}" for i in range(1, axles + 1) for n in ("x", "v", "a", "F")}
+        impulses = [f"J_{i}" for i in range(1, axles + 1)]
         outputs = {f"{n}_{i}" for i in range(1, axles + 1) for n in ("u", "ud", "udd", "mobility")}
         outputs |= {f"{n}_{k}" for k in range(1, 9) for n in ("w", "M", "monitor_x")} | {"error"}
         outputs |= {f"{n}_{j}" for j in range(1, 51) for n in ("q", "qd")}
+        outputs |= {"length", "r_entry", "kinetic_energy", "monitor_count", "mode_count"}
+        outputs |= {f"{n}_{k}" for k in range(1, 9) for n in ("w_static", "M_static", "w_static_min", "M_static_max")}
+        outputs |= {f"mobility_{i}_{l}" for i in range(1, axles + 1) for l in range(1, axles + 1)}
+        outputs |= {f"{n}_{p}" for p in range(1, 202) for n in ("point_x", "wd")}
         params = {"spans", "EI", "rhoA", "left_end", "right_end", "n_modes", "damping", "roughness",
                   "rough_depth", "rough_wavelength", "rough_class", "rough_seed", "rough_n_min",
                   "rough_n_max", "rough_n_waves", "rough_profile", "rough_smoothing", "integrator",
-                  "theta", "substeps", "monitor_positions"}
-        assert set(var) == params | per_axle | outputs
-        assert {n for n, v in var.items() if v.causality == "input"} == per_axle
+                  "theta", "substeps", "monitor_positions"} | {f"W_{i}" for i in range(1, axles + 1)}
+        assert set(var) == params | per_axle | set(impulses) | outputs
+        assert {n for n, v in var.items() if v.causality == "input"} == per_axle | set(impulses)
         assert {n for n, v in var.items() if v.causality == "output"} == outputs
         assert all(var[n].causality == "parameter" and var[n].variability == "fixed" for n in params)
         assert all(var[n].type == "Real" and var[n].variability == "continuous" for n in per_axle)
+        assert all(var[n].type == "Real" and var[n].variability == "discrete" and float(var[n].start) == 0.0
+                   and "(N s)" in var[n].description for n in impulses)
         assert var["n_modes"].type == "Integer" and var["spans"].type == "String" and var["damping"].type == "Real"
         assert var["spans"].start == "25" and var["n_modes"].start == "8"
+        assert var["W_1"].type == "Real" and float(var["W_1"].start) == 0.0
+        assert all(var[n].type == "Integer" and var[n].variability == "discrete" for n in ("monitor_count", "mode_count"))
+        assert "(1/kg)" in var["mobility_1_1"].description and "(J)" in var["kinetic_energy"].description
+        # value references: the groups of the first builds unchanged, the new ones after them, error last
+        by_vr = [v.name for v in sorted(md.modelVariables, key=lambda v: v.valueReference)]
+        assert [v.valueReference for v in md.modelVariables] == list(range(len(by_vr)))
+        first_new = by_vr.index("W_1")
+        assert by_vr[first_new - 1] == "qd_50" and by_vr[-1] == "error"
+        assert by_vr[first_new:first_new + axles + 5] == ([f"W_{i}" for i in range(1, axles + 1)] + [
+            "length", "r_entry", "kinetic_energy", "monitor_count", "mode_count"])
+        assert by_vr[-axles - 3:-1] == ["wd_200", "wd_201"] + impulses     # the impulses after every output
+        first_out = by_vr.index("u_1")
+        assert by_vr[first_out:first_out + 4 * axles] == [f"{n}_{i}" for i in range(1, axles + 1)
+                                                          for n in ("u", "ud", "udd", "mobility")]
         # newargs rewrote the default in the shipped copy of the script, under a unique module name
         with zipfile.ZipFile(path) as z:
             module = z.read("resources/slavemodule.txt").decode().strip()
             script = z.read(f"resources/{module}.py").decode()
         assert module.startswith("vbi_bridge_fmu_")
-        assert f"def __init__(self, axles={axles}, monitors=8, modal=50, **kwargs)" in script
+        assert f"def __init__(self, axles={axles}, monitors=8, modal=50, points=201, **kwargs)" in script
     with zipfile.ZipFile(built[1]) as a, zipfile.ZipFile(built[3]) as b:
         assert a.read("resources/slavemodule.txt") != b.read("resources/slavemodule.txt")
 
 
 def test_build_rejects_bad_options(tmp_path):
-    for kwargs in (dict(axles=0), dict(axles=1.5), dict(monitors=-1), dict(names=["Nope"])):
+    for kwargs in (dict(axles=0), dict(axles=1.5), dict(monitors=-1), dict(points=-1), dict(points=2.0),
+                   dict(names=["Nope"])):
         with pytest.raises(build_fmus.BuildError):
             build_fmus.build(tmp_path, **kwargs)
 
@@ -352,6 +380,8 @@ BAD = [
     (dict(substeps=0), "substeps"),
     (dict(damping=-0.1), "damping"),
     (dict(monitor_positions="3, 40"), "monitor_positions"),
+    (dict(W_1=-1.0), "W_1"),
+    (dict(W_1=math.inf), "W_1"),
 ]
 
 
@@ -621,7 +651,283 @@ def test_monitor_positions_beyond_the_slots_are_left_out_with_a_warning():
     s.exit_initialization_mode()
     assert s.error == "" and s.do_step(0.0, 1e-3)
     assert logged == [(Fmi2Status.warning, "3 monitor positions but 2 output slots: positions (60.0,) are not output")]
+    assert s.monitor_count == 2 and s._out[s._slices["w_static"]].shape == (2,)
     assert [float(s._out[s._slices["monitor_x"]][k]) for k in range(2)] == [10.0, 35.0]
     modes = modal_basis(Beam.uniform([20.0, 30.0, 20.0], EI, RHOA), 8)
     w = modes.shapes(np.array([10.0, 35.0]), (0,))[0].T @ s._q
     np.testing.assert_allclose(s._out[s._slices["w"]], w, rtol=1e-12)
+
+
+# -- the coupling contract's outputs (docs/interface.md) ----------------------------------
+THREE_SPANS = dict(spans="20, 30, 20", EI="4e10 6e10 4e10", rhoA="9e3 1.1e4 9e3")
+
+
+def kernel_bridge(n_modes=8):
+    beam = Beam((20.0, 30.0, 20.0), (4e10, 6e10, 4e10), (9e3, 1.1e4, 9e3))
+    return beam, ModalBridge(modal_basis(beam, n_modes), make_stepper("wilson", 1.4))
+
+
+@pytest.mark.parametrize("rough", ["harmonic", "iso8608"])
+def test_contract_outputs_equal_the_kernels(make, rough):
+    """Deck velocity at the points, kinetic energy, static ordinates and their step extremes,
+    the mobility matrix, length, r_entry and the counts, through the 3-axle FMU: an axle
+    waiting ahead, two on the deck braking over the monitors."""
+    beam, kernel = kernel_bridge()
+    L = beam.length
+    params = (dict(roughness="harmonic", rough_depth=-4e-3, rough_wavelength=3.0) if rough == "harmonic"
+              else dict(roughness="iso8608", rough_class="C", rough_seed=3, rough_n_waves=200))
+    roughness = (make_roughness("harmonic", depth=-4e-3, wavelength=3.0) if rough == "harmonic"
+                 else make_roughness("iso8608", road_class="C", seed=3, n_waves=200))
+    W = np.array([1.2e5, 2.0e5, 1.6e5])
+    monitors = (10.0, 35.0, 60.0, 27.0, 45.0)
+    x, v, a = np.array([-6.0, 8.0, 30.0]), np.array([25.0, 30.0, 28.0]), np.array([0.0, -4.0, -6.0])
+    b = make(3).init(**THREE_SPANS, **params, monitor_positions="27 45",
+                     **{f"{q}_{i}": float(arr[i - 1]) for q, arr in (("x", x), ("v", v), ("a", a)) for i in (1, 2, 3)},
+                     F_1=W[0], F_2=W[1], F_3=W[2], W_1=W[0], W_2=W[1], W_3=W[2])
+    static = StaticReference(beam, monitors)
+    assert b.get("length") == L and b.get("monitor_count") == 5 and b.get("mode_count") == 8
+    assert b.get("r_entry") == roughness(np.zeros(1))[0][0]
+    if rough == "iso8608":
+        assert abs(b.get("r_entry")) > 1e-5                     # not trivially 0
+    P = 201
+    point_x = np.array(b.get(*[f"point_x_{p}" for p in range(1, P + 1)]))
+    np.testing.assert_allclose(point_x, np.arange(P) * L / (P - 1), rtol=1e-15, atol=0)
+    assert point_x[0] == 0.0 and point_x[-1] == L
+
+    def check(x_end, extremes):
+        qd = np.array(b.get(*[f"qd_{j}" for j in range(1, 9)]))
+        wd = np.array(b.get(*[f"wd_{p}" for p in range(1, P + 1)]))
+        np.testing.assert_allclose(wd, kernel.velocity_field(qd, point_x), rtol=0,
+                                   atol=1e-13 * (np.abs(wd).max() + 1e-300))
+        assert b.get("kinetic_energy") == pytest.approx(0.5 * np.sum(kernel.modes.mass * qd ** 2), rel=1e-13)
+        got = {name: np.array(b.get(*[f"{name}_{k}" for k in range(1, 9)]))
+               for name in ("w_static", "M_static", "w_static_min", "M_static_max")}
+        for name, want in zip(got, static.response(x_end, W) + extremes):
+            np.testing.assert_allclose(got[name][:5], want, rtol=1e-13)
+            assert not got[name][5:].any()                        # slots not in use
+        A = np.array(b.get(*[f"mobility_{i}_{l}" for i in (1, 2, 3) for l in (1, 2, 3)])).reshape(3, 3)
+        np.testing.assert_allclose(A, kernel.mobility_matrix(x_end), rtol=1e-13, atol=0)
+        assert np.array_equal(np.diag(A), b.get("mobility_1", "mobility_2", "mobility_3"))
+        return got
+
+    check(x, static.response(x, W))                                # at initialisation
+    h, t, crossed = 0.05, 0.0, 0
+    for k in range(12):
+        b.set(**{f"{q}_{i}": float(arr[i - 1]) for q, arr in (("x", x), ("v", v), ("a", a)) for i in (1, 2, 3)},
+              F_1=W[0], F_2=W[1] * (1 + 0.1 * k), F_3=W[2])
+        b.step(t, h)
+        x_end = travel(x, v, a, h)
+        crossed += static.instants(x, v, a, h).shape[0] - 1
+        got = check(x_end, static.step_extremes(x, v, a, h, W))
+        assert np.all(got["w_static_min"][:5] <= got["w_static"][:5])
+        assert np.all(got["M_static_max"][:5] >= got["M_static"][:5])
+        x, v, t = x_end, v + a * h, t + h
+    assert crossed == 3 and b.get("kinetic_energy") > 0 and b.get("mobility_1_1") > 0   # axle 1 entered
+    assert b.get("length", "r_entry") == [L, roughness(np.zeros(1))[0][0]]
+
+
+def test_mode_count_is_capped_by_the_modal_slots(make):
+    b = make().init(**PAPER, n_modes=55, x_1=2.0, v_1=20.0)
+    assert b.get("mode_count") == 50 and b.get("monitor_count") == 1
+
+
+def _static_maxima_through_the_fmu(make, sc):
+    """Run the monolithic solver on ``sc``, drive a bridge FMU set by ``bridge_parameters``
+    with its axle positions step by step; the largest -w_static_min and M_static_max of the
+    run, and the solver's result."""
+    r = solve(sc)
+    n = len(sc.vehicles)
+    params = bridge_parameters(sc)
+    assert [params[f"W_{i}"] for i in range(1, n + 1)] == [(v.M1 + v.M2) * sc.g for v in sc.vehicles]
+    law, offsets = sc.speed, [v.offset for v in sc.vehicles]
+    t = np.unique(r.t)
+    _, first = np.unique(r.t, return_index=True)
+
+    def inputs(k):
+        out = {}
+        for i, o in enumerate(offsets, start=1):
+            out.update({f"x_{i}": float(law.position(t[k], o)), f"v_{i}": float(law.speed(t[k])),
+                        f"a_{i}": float(law.acceleration(t[k])), f"F_{i}": float(r.pc[i - 1, first[k]])})
+        return out
+
+    b = make(n).init(t0=t[0], **params, **inputs(0))
+    slots = range(1, len(sc.monitors) + 1)
+
+    def peaks():
+        return (-np.atleast_1d(b.get(*[f"w_static_min_{k}" for k in slots])),
+                np.atleast_1d(b.get(*[f"M_static_max_{k}" for k in slots])))
+
+    w_max, M_max = peaks()
+    for k in range(len(t) - 1):
+        b.set(**inputs(k))                 # kinematics at the step start (the forces do not matter here)
+        b.step(t[k], t[k + 1] - t[k])
+        w, M = peaks()
+        w_max, M_max = np.maximum(w_max, w), np.maximum(M_max, M)
+    return w_max, M_max, r
+
+
+def _sampled_static_maxima(sc, t):
+    """The static maxima as results.magnification took them before the static reference
+    became a kernel: exact influence lines for the axle loads on [0, L] at the recorded
+    times t and at the instants SpeedLaw.time_at an axle stands on a monitor point."""
+    beam, monitors, offsets = sc.beam, np.asarray(sc.monitors), np.array([v.offset for v in sc.vehicles])
+    weights = np.array([(v.M1 + v.M2) * sc.g for v in sc.vehicles])
+    at_monitor = [sc.speed.time_at(xm, o) for xm in monitors for o in offsets]
+    times = np.unique(np.concatenate([t, at_monitor]))
+    x = sc.speed.position(times[:, None], offsets[None, :])   # (K, N)
+    on = (x >= 0.0) & (x <= beam.length)
+    il_w, il_M = influence_lines(beam, monitors, np.clip(x, 0.0, beam.length).ravel())
+    loads = (weights[None, :] * on).ravel()
+    static_w = -(il_w * loads).reshape(len(monitors), *x.shape).sum(-1)
+    static_M = (il_M * loads).reshape(len(monitors), *x.shape).sum(-1)
+    return static_w.max(axis=1), static_M.max(axis=1)
+
+
+def test_static_maxima_of_a_run_equal_the_magnification_reference(make):
+    """The maximum over a run of the FMU's step extremes is the static maximum of the
+    magnification factors to 1e-12, both the solver's (its Result) and one sampled
+    independently (influence lines at the recorded times and at the monitor crossings by
+    SpeedLaw.time_at): three vehicles accelerating over three unequal spans, with two
+    monitors off mid-span; and one vehicle on the paper's span, W l^3/48EI and W l/4."""
+    beam = Beam((20.0, 30.0, 20.0), (4e10, 6e10, 4e10), (9e3, 1.1e4, 9e3))
+    vehicles = tuple(Vehicle.from_ratios(m, 0.25, 15.0, 0.1, offset=o)
+                     for m, o in ((4.0e4, 0.0), (6.0e4, 9.0), (3.0e4, 21.0)))
+    sc = Scenario(beam, vehicles, SpeedLaw(30.0, a=1.5), n_modes=12, steps=120, recontact="no-impact",
+                  monitors=(10.0, 35.0, 60.0, 27.0, 44.0))
+    w_max, M_max, r = _static_maxima_through_the_fmu(make, sc)
+    for w_ref, M_ref in ((r.static_w, r.static_M), _sampled_static_maxima(sc, np.unique(r.t))):
+        np.testing.assert_allclose(w_max, w_ref, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(M_max, M_ref, rtol=1e-12, atol=0)
+    sc = paper_scenario(0.5, recontact="no-impact", steps=77)      # no step ends at the mid-span
+    w_max, M_max, r = _static_maxima_through_the_fmu(make, sc)
+    W, l, EI_ = (sc.vehicles[0].M1 + sc.vehicles[0].M2) * sc.g, sc.beam.spans[0], sc.beam.EI[0]
+    for w_ref, M_ref in ((r.static_w, r.static_M), _sampled_static_maxima(sc, np.unique(r.t))):
+        np.testing.assert_allclose(w_max, w_ref, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(M_max, M_ref, rtol=1e-12, atol=0)
+    np.testing.assert_allclose([w_max[0], M_max[0]], [W * l ** 3 / (48 * EI_), W * l / 4], rtol=1e-13)
+
+
+# -- the impulse inputs J_i (a perfectly plastic impact through the FMU) --------------------
+def _modal(b):
+    return (np.array(b.get(*[f"q_{j}" for j in range(1, 9)])), np.array(b.get(*[f"qd_{j}" for j in range(1, 9)])))
+
+
+def test_an_impulse_step_is_the_kernel_impulse_then_the_step(make):
+    """A step with J_i set is ModalBridge.impulse at the step's start positions followed by
+    ModalBridge.advance (to 1e-12), through the 3-axle FMU: two axles on the deck, the third
+    waiting ahead with an impulse that applies nothing (bit for bit).  J stays applied while
+    it is nonzero; set back to 0 the steps are plain ones again."""
+    beam, kernel = kernel_bridge()
+    x, v, a = np.array([8.0, 30.0, -4.0]), np.array([25.0, 30.0, 25.0]), np.array([0.0, -4.0, 0.0])
+    F = np.array([1.2e5, 2.0e5, 1.6e5])
+    init = dict(THREE_SPANS, **{f"{q}_{i}": float(arr[i - 1]) for q, arr in (("x", x), ("v", v), ("a", a), ("F", F))
+                                for i in (1, 2, 3)})
+    b, ahead = make(3).init(**init), make(3).init(**init)     # ahead: the same without J_3
+    q, qd, qdd = kernel.at_rest(x, F)
+    h, t, F_prev = 1e-3, 0.0, F
+    schedule = [(0, 0, 0), (3e3, -1.2e3, 5e3), (3e3, -1.2e3, 5e3), (0, 0, 5e3), (0, 0, 0), (-8e2, 0, 0)]
+    for J in schedule:
+        J = np.array(J, dtype=float)
+        F1 = F * (1.0 + 0.05 * t / h)
+        inputs = {f"{qq}_{i}": float(arr[i - 1]) for qq, arr in (("x", x), ("v", v), ("a", a), ("F", F1))
+                  for i in (1, 2, 3)}
+        b.set(**inputs, J_1=J[0], J_2=J[1], J_3=J[2])
+        ahead.set(**inputs, J_1=J[0], J_2=J[1], J_3=0.0)
+        b.step(t, h)
+        ahead.step(t, h)
+        jumped = kernel.impulse(qd, x, J)
+        if J[:2].any():
+            assert np.abs(jumped - qd).max() > 1e-3 * np.abs(qd).max()
+        q, qd, qdd = kernel.advance(h, q, jumped, qdd, x, v, a, F_prev, F1)
+        got_q, got_qd = _modal(b)
+        np.testing.assert_allclose(got_q, q, rtol=0, atol=1e-12 * np.abs(q).max())
+        np.testing.assert_allclose(got_qd, qd, rtol=0, atol=1e-12 * np.abs(qd).max())
+        x_end = travel(x, v, a, h)
+        surface = kernel.under_wheels(q, qd, qdd, x_end, v + a * h, a)[:3]
+        got = np.array([b.get(f"u_{i}", f"ud_{i}", f"udd_{i}") for i in (1, 2, 3)]).T
+        for row, want in zip(got, surface):
+            np.testing.assert_allclose(row, want, rtol=0, atol=1e-12 * np.abs(want).max())
+        names = [f"{n}_{i}" for n in ("q", "qd", "u", "ud", "udd") for i in range(1, 4)] + ["kinetic_energy"]
+        assert b.get(*names) == ahead.get(*names)               # axle 3 off the deck: nothing, to the bit
+        assert b.get("J_1", "J_2", "J_3") == list(J)            # the FMU does not reset it
+        x, v, t, F_prev = x_end, v + a * h, t + h, F1
+
+
+def test_an_impulse_at_mid_span_of_a_bridge_at_rest(make):
+    """Closed form, pinned beam of 8 modes (Phi_j = sin(j pi x / L), m_j = rhoA L / 2): an
+    impulse J at mid-span moves the odd modes only, the deck velocity there becomes
+    -J mobility = -8 J / (rhoA L) and the kinetic energy J^2 mobility / 2 (an instant, to
+    the order of its length).  As a plastic impact of a wheel M1 landing at y1' on the still
+    deck, J = -y1' / (1/M1 + mobility) leaves wheel and deck with the same velocity.  A J
+    left set applies again at the next step."""
+    M1, y1d, h = 2.5e4, -0.3, 1e-9
+    mobility = 8.0 / (RHOA * SPAN)
+    b = make().init(**PAPER, x_1=SPAN / 2, v_1=0.0, F_1=0.0)
+    assert b.get("mobility_1") == pytest.approx(mobility, rel=1e-12)
+    assert b.get("ud_1", "kinetic_energy") == [0.0, 0.0]
+    J = -y1d / (1.0 / M1 + mobility)
+    b.set(J_1=J)
+    b.step(0.0, h)
+    ud, ke, wd_mid = b.get("ud_1", "kinetic_energy", "wd_101")
+    assert b.get("point_x_101") == SPAN / 2 and wd_mid == pytest.approx(ud, rel=1e-14)
+    assert ud == pytest.approx(-J * mobility, rel=1e-6)
+    assert ud == pytest.approx(y1d + J / M1, rel=1e-6)                  # wheel and deck move together
+    assert ke == pytest.approx(0.5 * J * J * mobility, rel=1e-6)
+    qd = np.array(b.get(*[f"qd_{j}" for j in range(1, 9)]))
+    np.testing.assert_allclose(qd[0::2], -J / (RHOA * SPAN / 2) * np.array([1, -1, 1, -1]), rtol=1e-6)
+    assert np.abs(qd[1::2]).max() < 1e-9 * np.abs(qd).max()              # the even modes have a node there
+    b.step(h, h)                                                        # still set: a second impulse
+    assert b.get("ud_1") == pytest.approx(-2 * J * mobility, rel=1e-6)
+    b.set(J_1=0.0)
+    b.step(2 * h, h)
+    assert b.get("ud_1") == pytest.approx(-2 * J * mobility, rel=1e-6)
+
+
+def test_rollback_restores_the_impulse_input(make):
+    h = 1e-3
+    b = started(make)
+    run_steps(b, 3, h)
+    names = ("w_1", "u_1", "ud_1", "udd_1", "kinetic_energy")
+    clean = b.fmu.getFMUstate()                               # J_1 = 0
+    b.set(J_1=4e3)
+    with_impulse = b.fmu.getFMUstate()                        # J_1 = 4e3
+    kicked = run_steps(b, 2, h, t0=3 * h, names=names)
+    b.fmu.setFMUstate(clean)
+    assert b.get("J_1") == 0.0
+    plain = run_steps(b, 2, h, t0=3 * h, names=names)
+    assert plain != kicked
+    b.fmu.setFMUstate(with_impulse)
+    assert b.get("J_1") == 4e3
+    assert run_steps(b, 2, h, t0=3 * h, names=names) == kicked
+    blob = b.fmu.serializeFMUstate(with_impulse)
+    b.fmu.setFMUstate(clean)
+    restored = b.fmu.deSerializeFMUstate(blob)
+    b.fmu.setFMUstate(restored)
+    assert b.get("J_1") == 4e3 and run_steps(b, 2, h, t0=3 * h, names=names) == kicked
+    for state in (clean, with_impulse, restored):
+        b.fmu.freeFMUstate(state)
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+def test_a_non_finite_impulse_is_refused_naming_the_input(make, value):
+    b = make(3).init(**PAPER, x_1=2.0, x_2=5.0, x_3=-3.0, v_1=20.0, v_2=20.0, v_3=20.0)
+    b.step(0.0, 1e-3)
+    before = b.get("w_1", "u_1", "qd_1", "kinetic_energy")
+    saved = b.fmu.getFMUstate()
+    b.set(J_2=value)
+    with pytest.raises(FMICallException) as info:
+        b.step(1e-3, 1e-3)
+    assert info.value.status == ERROR and not b.fatal
+    assert f"input 'J_2' = {value!r}: must be finite" in b.get("error")
+    assert b.get("w_1", "u_1", "qd_1", "kinetic_energy") == before      # nothing moved
+    with pytest.raises(FMICallException):
+        b.step(1e-3, 1e-3)                                              # stopped, like any bad input
+    assert "refusing to step" in b.messages(ERROR)[-1][1]
+    b.fmu.setFMUstate(saved)                                            # a rollback clears it
+    assert b.get("error") == "" and b.get("J_2") == 0.0
+    b.step(1e-3, 1e-3)
+    b.fmu.freeFMUstate(saved)
+    c = make(3)                                                         # set in initialisation: refused there
+    with pytest.raises(FMICallException) as info:
+        c.init(**PAPER, x_1=2.0, J_3=value)
+    assert info.value.function == "fmi2ExitInitializationMode" and f"input 'J_3' = {value!r}" in c.get("error")

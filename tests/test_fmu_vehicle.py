@@ -25,6 +25,7 @@ from master.scenario import paper_scenario
 from vbi_kernels.common.steppers import Stepper
 from vbi_kernels.vehicle.tyre import Tyre, step_compliant_ends
 from vbi_kernels.vehicle.model import Fleet, Vehicle, free_flight_exact
+from vbi_kernels.vehicle.phases import FIELDS, FLIGHT, Inputs, WheelState, communication_step, impulse
 
 OUTPUTS = ("p_c", "y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "x", "v", "a", "gap")
 PARAMS = dict(M1=2.5e4, M2=1.0e5, k=1.0e5 * 12.0**2, c=2 * 0.125 * 1.0e5 * 12.0, g=9.81)
@@ -138,9 +139,14 @@ def test_fmpy_validation_and_capabilities(fmu_path):
     variables = {v.name: v for v in md.modelVariables}
     for name in OUTPUTS + ("in_contact", "error"):
         assert variables[name].causality == "output" and variables[name].initial == "exact"
-    for name in ("u", "ud", "udd", "mode", "P"):
+    for name in ("u", "ud", "udd", "mode", "P", "J"):
         assert variables[name].causality == "input"
+    assert {v.name for v in md.modelVariables if v.causality == "input"} == {"u", "ud", "udd", "mode", "P", "J"}
     assert variables["mode"].type == "Integer" and variables["mode"].variability == "discrete"
+    J = variables["J"]
+    assert J.type == "Real" and J.variability == "discrete" and float(J.start) == 0.0 and "[N.s]" in J.description
+    by_vr = [v.name for v in sorted(md.modelVariables, key=lambda v: v.valueReference)]
+    assert by_vr[-3:] == ["in_contact", "J", "error"]              # appended: the others keep theirs
     assert {v.name for v in md.modelVariables if v.causality == "parameter"} == {
         "M1", "M2", "k", "c", "g", "offset", "v0", "a0", "x0", "contact", "tyre_law", "tyre_k", "tyre_c",
         "tyre_exponent", "integrator", "theta", "substeps"}
@@ -553,3 +559,107 @@ def test_many_instantiate_free_cycles(unpacked):
         values.add(float(fmu.get("y2")[0]))
         fmu.close()
     assert len(values) == 2
+
+
+# -- the impulse input J (a perfectly plastic impact through the FMU) ------------------------------
+def test_an_impulse_in_flight_jumps_the_wheel_velocity(make):
+    """In flight an instant with J set gives y1' + J/M1 (to the instant's order), positions
+    and the body's velocity unchanged; the accelerations move only by the damper's new force
+    c J/M1 (1/theta of the way with Wilson, as any instant), against a twin without J.  A
+    step of h with J is the kernel's impulse followed by its step (to 1e-12); J left set
+    applies again, set back to 0 it does nothing."""
+    M1, M2, c, J, theta = PARAMS["M1"], PARAMS["M2"], PARAMS["c"], 2.0e3, 1.4
+    fmu, twin = (make(PARAMS, u=0.0, ud=0.0, udd=0.0, mode=2, name=n) for n in ("kicked", "twin"))
+    for _ in range(5):
+        fmu.step(1e-3, u=-1.0, mode=2)
+        twin.step(1e-3, u=-1.0, mode=2)
+    y1, y1d, y1dd, y2, y2d, y2dd = fmu.get("y1", "y1d", "y1dd", "y2", "y2d", "y2dd")
+    tiny = 1e-9
+    fmu.step(tiny, u=-1.0, mode=2, J=J)
+    twin.step(tiny, u=-1.0, mode=2)
+    got = dict(zip(FIELDS, fmu.get(*FIELDS)))
+    ref = dict(zip(FIELDS, twin.get(*FIELDS)))
+    assert got["y1d"] == pytest.approx(y1d + J / M1, rel=0, abs=1e-12 * J / M1 + 2 * abs(y1dd) * tiny)
+    assert got["y1"] == pytest.approx(y1, rel=0, abs=2 * (abs(y1d) + J / M1) * tiny)
+    assert (got["y2"], got["y2d"]) == pytest.approx((y2, y2d), rel=0, abs=2 * (abs(y2d) + abs(y2dd)) * tiny)
+    pull = c * J / M1                                       # the damper's extra force
+    assert got["y1dd"] - ref["y1dd"] == pytest.approx(-pull / (theta * M1), rel=1e-6)
+    assert got["y2dd"] - ref["y2dd"] == pytest.approx(pull / (theta * M2), rel=1e-6)
+    assert got["p_c"] == 0.0
+    # a whole step of h with J: the kernel's impulse, then the kernel's flight step
+    fleet, st, h = Fleet.of([Vehicle(PARAMS["M1"], PARAMS["M2"], PARAMS["k"], PARAMS["c"])]), Stepper.wilson(1.4), 1e-3
+    state = WheelState.one(*fmu.get(*FIELDS))
+    fmu.step(h, u=-1.0, mode=2, J=J)                        # still set: applied again
+    want = communication_step(st, h, fleet, FLIGHT, impulse(state, fleet, J), Inputs(-1.0, 0.0, 0.0),
+                              Inputs(-1.0, 0.0, 0.0), 1, None, PARAMS["g"]).floats()
+    assert fmu.get(*FIELDS) == pytest.approx([want[n] for n in FIELDS], rel=1e-12, abs=1e-300)
+    state = WheelState.one(*fmu.get(*FIELDS))
+    fmu.step(h, u=-1.0, mode=2, J=0.0)                      # set back to 0: a plain step
+    want = communication_step(st, h, fleet, FLIGHT, state, Inputs(-1.0, 0.0, 0.0), Inputs(-1.0, 0.0, 0.0), 1, None,
+                              PARAMS["g"]).floats()
+    assert fmu.get(*FIELDS) == pytest.approx([want[n] for n in FIELDS], rel=1e-12, abs=1e-300)
+    assert fmu.errors() == []
+
+
+def test_an_impulse_in_contact_still_ends_on_the_surface(make):
+    """In contact the jumped wheel is carried to the surface by the step (y1, y1', y1'' = u,
+    u', u''); the body feels the collocated jump.  J = 0 set explicitly changes nothing."""
+    a = make(PARAMS, u=0.0, ud=4e-2, mode=1, name="a")
+    b = make(PARAMS, u=0.0, ud=4e-2, mode=1, name="b")
+    c = make(PARAMS, u=0.0, ud=4e-2, mode=1, name="c")
+    run(a, 0.0, 3, 1e-3)
+    run(b, 0.0, 3, 1e-3)
+    run(c, 0.0, 3, 1e-3)
+    u, ud, udd = surface(4e-3)
+    a.step(1e-3, u=u, ud=ud, udd=udd, mode=1, J=5e3)
+    b.step(1e-3, u=u, ud=ud, udd=udd, mode=1, J=0.0)
+    c.step(1e-3, u=u, ud=ud, udd=udd, mode=1)
+    assert tuple(a.get("y1", "y1d", "y1dd")) == (u, ud, udd) and a.get("gap")[0] == 0.0
+    assert a.get("y2")[0] != b.get("y2")[0]
+    assert b.outputs() == c.outputs()
+
+
+def test_rollback_restores_the_impulse_input(make):
+    h = 1e-3
+    fmu = make(PARAMS, u=0.0, ud=0.0, udd=0.0, mode=2)
+    run(fmu, 0.0, 2, h, mode=2)
+    t_saved = fmu.t
+    clean = fmu.fmu.getFMUstate()                           # J = 0
+    fmu.set(J=3e3)
+    kicked_state = fmu.fmu.getFMUstate()                    # J = 3e3
+    kicked = run(fmu, t_saved, 3, h, mode=2)
+    fmu.fmu.setFMUstate(clean)
+    fmu.t = t_saved
+    assert fmu.get("J")[0] == 0.0
+    plain = run(fmu, t_saved, 3, h, mode=2)
+    assert plain != kicked
+    blob = fmu.fmu.serializeFMUstate(kicked_state)
+    for state in (kicked_state, fmu.fmu.deSerializeFMUstate(blob)):
+        fmu.fmu.setFMUstate(state)
+        fmu.t = t_saved
+        assert fmu.get("J")[0] == 3e3
+        assert run(fmu, t_saved, 3, h, mode=2) == kicked
+        fmu.fmu.freeFMUstate(state)
+    fmu.fmu.freeFMUstate(clean)
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf])
+def test_a_non_finite_impulse_is_refused_naming_the_input(make, unpacked, value):
+    fmu = make(PARAMS, u=0.0, ud=4e-2, mode=1)
+    run(fmu, 0.0, 2, 1e-3)
+    before = fmu.outputs()
+    with pytest.raises(FMICallException) as info:
+        fmu.step(1e-3, J=value)
+    assert info.value.status == 3
+    assert f"input 'J' = {value!r}: must be finite" in fmu.error()
+    assert fmu.outputs()[0] == before[0]                    # nothing moved
+    with pytest.raises(FMICallException):
+        fmu.step(1e-3, J=0.0)                               # stopped, like any bad input
+    assert "refusing to step" in fmu.errors()[-1]
+    init = Vehicle_FMU(unpacked, "bad_J")                   # set in initialisation: refused there
+    try:
+        with pytest.raises(FMICallException) as info:
+            init.init(PARAMS, u=0.0, J=value)
+        assert info.value.status == 3 and f"input 'J' = {value!r}" in init.error()
+    finally:
+        init.close()

@@ -112,3 +112,76 @@ def test_under_wheels_is_the_surface_on_the_deck_and_zero_off_it(bridge):
     assert batch.shape == (4, 5, 2)
     np.testing.assert_allclose(batch[..., 0], out, rtol=1e-15, atol=0)
     np.testing.assert_allclose(batch[3, :, 1], out[3], rtol=1e-15, atol=0)
+
+
+def test_mobility_matrix_is_symmetric_with_the_mobility_on_its_diagonal(bridge):
+    x = np.array([-1e-3, 0.0, 7.0, 20.0, 33.3, L * (1 + 0.5 * END_SLACK), L * (1 + 2 * END_SLACK), 12.0])
+    A = bridge.mobility_matrix(x)
+    assert A.shape == (8, 8)
+    np.testing.assert_array_equal(A, A.T)                                # to the bit
+    on = bridge.on_deck(x, END_SLACK * L)
+    assert on.tolist() == [False, True, True, True, True, True, False, True]
+    np.testing.assert_array_equal(np.diag(A)[on], bridge.mobility(x[on]))
+    np.testing.assert_array_equal(A[~on], 0.0)
+    np.testing.assert_array_equal(A[:, ~on], 0.0)
+    phi = bridge.modes.shapes(x[on], (0,))[0]
+    want = np.einsum("ji,jl,j->il", phi, phi, 1.0 / bridge.modes.mass)
+    np.testing.assert_allclose(A[np.ix_(on, on)], want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
+    # the diagonal is what under_wheels gives as the mobility; positive definite on distinct points
+    np.testing.assert_array_equal(np.diag(A), bridge.under_wheels(*moving_state(bridge), x, 20.0, 0.0)[3])
+    inner = [2, 3, 4, 7]
+    assert np.linalg.eigvalsh(A[np.ix_(inner, inner)]).min() > 0
+    assert bridge.mobility_matrix([]).shape == (0, 0) and not bridge.mobility_matrix([-5.0, L + 5.0]).any()
+
+
+def test_kinetic_energy_and_the_deck_velocity_at_the_points(bridge):
+    _, qd, _ = moving_state(bridge, 5)
+    assert bridge.kinetic_energy(qd) == pytest.approx(0.5 * np.sum(bridge.modes.mass * qd ** 2), rel=1e-15)
+    np.testing.assert_allclose(bridge.kinetic_energy(np.stack([qd, 3 * qd], 1)),
+                               [bridge.kinetic_energy(qd), 9 * bridge.kinetic_energy(qd)], rtol=1e-15)
+    # the shapes are mass-orthogonal: the energy of the velocity field integrated over the deck
+    x = np.linspace(0.0, L, 20001)
+    field = bridge.velocity_field(qd, x)
+    dx = x[1] - x[0]
+    integral = 0.5 * RHOA * dx * (np.sum(field ** 2) - 0.5 * (field[0] ** 2 + field[-1] ** 2))
+    assert integral == pytest.approx(bridge.kinetic_energy(qd), rel=1e-6)
+    points = ModalBridge(bridge.modes, bridge.stepper, points=np.linspace(0.0, L, 11))
+    assert points.points == tuple(np.linspace(0.0, L, 11))
+    np.testing.assert_array_equal(points.point_velocity(qd), bridge.velocity_field(qd, np.linspace(0.0, L, 11)))
+    assert bridge.point_velocity(qd).shape == (0,)              # no points: nothing
+    with pytest.raises(ValueError, match="points"):
+        ModalBridge(bridge.modes, bridge.stepper, points=(L + 1.0,))
+
+
+def test_impulse_jumps_the_modal_velocities_by_minus_phi_J_over_m(bridge):
+    """A point impulse J (up on the wheel, down on the deck) at x: m_j dqd_j = -Phi_j(x) J,
+    q and q'' untouched (not arguments); positions off the deck (by more than END_SLACK L)
+    apply nothing; no nonzero impulse on the deck leaves qd bit for bit."""
+    q, qd, qdd = moving_state(bridge, 6)
+    x = np.array([-1e-3, 5.0, 22.0, L * (1 + 0.5 * END_SLACK), L * (1 + 2 * END_SLACK), 41.0])
+    J = np.array([7e3, 3e3, -2e3, 1.5e3, 9e3, 4e2])
+    on = bridge.on_deck(x, END_SLACK * L)
+    assert on.tolist() == [False, True, True, True, False, True]
+    got = bridge.impulse(qd, x, J)
+    phi = bridge.modes.shapes(x[on], (0,))[0]
+    want = qd - np.einsum("ji,i->j", phi, J[on]) / bridge.modes.mass
+    np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-14 * np.abs(want - qd).max())
+    assert np.abs(got - qd).max() > 1e-3 * np.abs(qd).max()             # it did jump
+    # the off-deck axles change nothing, to the bit
+    np.testing.assert_array_equal(got, bridge.impulse(qd, x[on], J[on]))
+    J_off = np.where(on, 0.0, J)
+    for zero in (np.zeros(6), J_off, -0.0 * J):
+        kept = bridge.impulse(qd, x, zero)
+        assert kept.tobytes() == qd.tobytes() and kept is not qd
+    # the deck velocity jump under axle i is -sum_l A_il J_l (A: mobility_matrix), and from
+    # rest the kinetic energy is J^T A J / 2
+    A = bridge.mobility_matrix(x)
+    np.testing.assert_allclose(bridge.velocity_field(got - qd, x[on]), -(A @ J)[on], rtol=1e-12, atol=0)
+    rest = bridge.impulse(np.zeros(bridge.n), x, J)
+    assert bridge.kinetic_energy(rest) == pytest.approx(0.5 * J @ A @ J, rel=1e-12)
+    # batch columns: one J per column, or one J for all columns
+    Js = np.stack([J, 2 * J, np.zeros(6)], axis=1)
+    batch = bridge.impulse(np.stack([qd] * 3, 1), x, Js)
+    for k in range(3):
+        np.testing.assert_allclose(batch[:, k], bridge.impulse(qd, x, Js[:, k]), rtol=1e-14, atol=0)
+    np.testing.assert_array_equal(bridge.impulse(np.stack([qd, qd], 1), x, J), np.stack([got, got], 1))

@@ -265,7 +265,6 @@ MALFORMED = [
     ([("c = 2.9e5", "c = 2.9e5\nkappa0 = 0.25")], "vehicles[0].kappa0", "0.25"),
     ([("v0 = 50.0", "v0 = 50.0\nv0_kmh = 180.0")], "speed.v0_kmh", "180.0"),
     ([("[speed]", "[convoy]\nn = 2\nspacing = 10.0\n[speed]")], "vehicles", "None"),
-    ([('solver = "monolithic"', 'solver = "cosim"\nrecontact = "plastic"')], "recontact", "'plastic'"),
 ]
 
 

@@ -1,12 +1,14 @@
 """Exact static influence lines against closed forms, the three-moment equation, reciprocity and
-the modal static limit."""
+the modal static limit; the static reference of the magnification factors (StaticReference)
+against them, the closed form and a brute-force search of the monitor crossings."""
 import numpy as np
 import pytest
 
 from vbi_kernels.bridge.beam import Beam
 from vbi_kernels.common.errors import ParameterError
 from vbi_kernels.bridge.modes import modal_basis
-from vbi_kernels.bridge.static import influence_lines, static_response
+from vbi_kernels.bridge.modal import travel
+from vbi_kernels.bridge.static import StaticReference, influence_lines, static_response
 
 from reference_beams import three_moment
 
@@ -150,3 +152,130 @@ def test_bad_input_names_the_field(call, field):
     with pytest.raises(ParameterError) as err:
         call()
     assert err.value.field == field
+
+
+# -- StaticReference: the static reference at fixed monitors ------------------------------
+MONITORS = (9.0, 33.0, 48.0, 55.0)   # a mid-span, an inner support, others
+
+
+def test_static_reference_response_is_the_sum_of_influence_lines():
+    ref = StaticReference(THREE, MONITORS)
+    x = np.array([-4.0, 3.0, 18.0, 47.0, 71.9, THREE.length + 0.5])
+    P = np.array([7e4, 1e5, 2e5, 1.5e5, 9e4, 3e5])
+    w, M = ref.response(x, P)
+    wi, Mi = influence_lines(THREE, MONITORS, x)
+    np.testing.assert_allclose(w, wi @ P, rtol=1e-14)
+    np.testing.assert_allclose(M, Mi @ P, rtol=1e-14)
+    assert w.shape == M.shape == (4,)
+    # the axles off the deck carry nothing
+    w_on, M_on = ref.response(x[1:-1], P[1:-1])
+    np.testing.assert_allclose(w, w_on, rtol=1e-15)
+    np.testing.assert_allclose(M, M_on, rtol=1e-15)
+    assert ref.monitors == MONITORS
+    # no monitors: empty responses
+    empty = StaticReference(THREE, ())
+    assert empty.response(x, P)[0].shape == (0,) and empty.step_extremes(x, P, P, 1.0, P)[1].shape == (0,)
+
+
+def test_step_extremes_of_one_axle_crossing_mid_span_is_the_closed_form():
+    """One axle crossing the mid-span of a simple span inside the step: W l^3/48EI and W l/4
+    (to rounding), though neither step end is at the mid-span."""
+    beam, W = Beam.uniform(L, EI, 8e3), 1.7e5
+    ref = StaticReference(beam, (L / 2,))
+    for x0, v0, a0, h in ((11.0, 20.0, 0.0, 0.1), (10.0, 30.0, -40.0, 0.2), (12.9, -8.0, 0.0, 0.2),
+                          (8.0, 0.0, 100.0, 0.5)):
+        w_min, M_max = ref.step_extremes([x0], [v0], [a0], h, [W])
+        np.testing.assert_allclose(w_min, -W * L ** 3 / (48 * EI), rtol=1e-14)
+        np.testing.assert_allclose(M_max, W * L / 4, rtol=1e-14)
+        w_end, M_end = ref.response([travel(x0, v0, a0, h)], [W])
+        assert w_end[0] > w_min[0] * (1 - 1e-3) and M_end[0] < M_max[0] * (1 - 1e-3)
+        w, M, w_lo, M_hi = ref.step_response([x0], [v0], [a0], h, [W])
+        assert (w, M) == (w_end, M_end) and (w_lo, M_hi) == (w_min, M_max)
+        # a fine sampling of the step comes close to them, never beyond
+        s = np.linspace(0.0, h, 20001)
+        wg, Mg = influence_lines(beam, [L / 2], travel(x0, v0, a0, s))
+        assert w_min[0] <= W * wg.min() <= w_min[0] * (1 - 1e-6)
+        assert M_max[0] * (1 - 1e-3) <= W * Mg.max() <= M_max[0]
+    # a step that does not reach the mid-span: just the end
+    w_min, M_max = ref.step_extremes([2.0], [20.0], [0.0], 0.1, [W])
+    w_end, M_end = ref.response([4.0], [W])
+    np.testing.assert_array_equal(w_min, np.minimum(w_end, ref.response([4.0], [W])[0]))
+    np.testing.assert_array_equal(M_max, M_end)
+    # h = 0: the response at x0
+    np.testing.assert_array_equal(ref.step_extremes([L / 2 - 1.0], [20.0], [3.0], 0.0, [W])[1],
+                                  ref.response([L / 2 - 1.0], [W])[1])
+
+
+def _crossings_by_bisection(x0, v0, a0, h, monitors, n=4001):
+    """Every s in (0, h] at which an axle passes a monitor: sign changes of x(s) - xm on a
+    fine grid, refined by bisection (no quadratic formula)."""
+    s = np.linspace(0.0, h, n)
+    found = []
+    for i in range(len(x0)):
+        for xm in monitors:
+            f = travel(x0[i], v0[i], a0[i], s) - xm
+            for j in np.flatnonzero((f[:-1] < 0) != (f[1:] < 0)):
+                lo, hi = s[j], s[j + 1]
+                for _ in range(200):
+                    mid = 0.5 * (lo + hi)
+                    if mid in (lo, hi):
+                        break
+                    if (travel(x0[i], v0[i], a0[i], mid) - xm < 0) == (f[j] < 0):
+                        lo = mid
+                    else:
+                        hi = mid
+                found.append(hi)
+    return np.array(found)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_step_extremes_against_brute_force(seed):
+    """Random steps of three axles (braking ones turn back inside the step and cross a
+    monitor twice; some enter or leave the deck): the extremes over the end and the
+    crossings found by bisection on a fine grid, with the influence lines directly."""
+    rng = np.random.default_rng(seed)
+    ref = StaticReference(THREE, MONITORS)
+    crossings = 0
+    for _ in range(30):
+        x0 = rng.uniform(-3.0, THREE.length + 3.0, 3)
+        v0 = rng.uniform(-30.0, 60.0, 3)
+        a0 = rng.choice([0.0, 1.0, -1.0], 3) * rng.uniform(0.0, 400.0, 3)
+        h, W = rng.uniform(0.01, 0.3), rng.uniform(5e4, 2e5, 3)
+        w_min, M_max = ref.step_extremes(x0, v0, a0, h, W)
+        s = np.concatenate([[h], _crossings_by_bisection(x0, v0, a0, h, MONITORS)])
+        X = travel(x0[None, :], v0[None, :], a0[None, :], s[:, None])
+        wi, Mi = influence_lines(THREE, MONITORS, X.ravel())
+        w_bf = (wi.reshape(4, *X.shape) * W).sum(-1).min(axis=1)
+        M_bf = (Mi.reshape(4, *X.shape) * W).sum(-1).max(axis=1)
+        scale_w, scale_M = np.abs(w_bf).max() + 1e-30, np.abs(M_bf).max() + 1e-30
+        np.testing.assert_allclose(w_min, w_bf, rtol=0, atol=1e-12 * scale_w)
+        np.testing.assert_allclose(M_max, M_bf, rtol=0, atol=1e-12 * scale_M)
+        assert ref.instants(x0, v0, a0, h).shape[0] == s.size
+        crossings += s.size - 1
+    assert crossings >= 5
+
+
+def test_instants_take_both_roots_of_a_braking_axle():
+    ref = StaticReference(THREE, (19.5,))
+    # from 19 m at 10 m/s braking at 50 m/s^2: over 19.5 at s = 0.2 -+ 0.1414, back at 19 at s = 0.4
+    X = ref.instants([19.0], [10.0], [-50.0], 0.4)
+    assert X.shape == (3, 1) and X[0, 0] == pytest.approx(19.0, abs=1e-12)
+    np.testing.assert_array_equal(X[1:, 0], [19.5, 19.5])   # the crossing axle on the point itself
+    assert ref.instants([19.0], [10.0], [-50.0], 0.1).shape == (2, 1)     # only the first inside
+    assert ref.instants([19.0], [1.0], [-50.0], 0.4).shape == (1, 1)      # turns back before it
+    assert ref.instants([19.5], [10.0], [0.0], 0.4).shape == (1, 1)       # on it at s = 0: not inside
+    assert ref.instants([19.0], [0.0], [0.0], 0.4).shape == (1, 1)        # standing still
+    assert ref.instants([19.0], [5.0], [0.0], 0.1).shape == (2, 1)        # reaching it at s = h
+    assert ref.instants([20.0], [-5.0], [0.0], 0.1).shape == (2, 1)       # backwards
+    assert ref.instants([19.0], [0.0], [100.0], 0.1).shape == (2, 1)      # from standstill
+
+
+def test_static_reference_bad_input_names_the_field():
+    for call, field in ((lambda: StaticReference(THREE, (-1.0,)), "monitors"),
+                        (lambda: StaticReference(THREE, (np.nan,)), "monitors"),
+                        (lambda: StaticReference(THREE, (5.0,)).response([1.0, 2.0], [1.0]), "loads"),
+                        (lambda: StaticReference(THREE, (5.0,)).response([1.0], [np.inf]), "loads"),
+                        (lambda: StaticReference(THREE, (5.0,)).response([np.nan], [1.0]), "x_load")):
+        with pytest.raises(ParameterError) as err:
+            call()
+        assert err.value.field == field

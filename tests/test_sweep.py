@@ -63,7 +63,6 @@ def test_alpha_range_includes_stop_and_rounds():
 @pytest.mark.parametrize("args, names", [
     (["--alpha", "0.1:0.2:0.1"], ["--preset", "SCENARIO.toml"]),                                    # no scenario
     (["--preset", "paper-rough", "--alpha", "0.1:0.2:0.1", "--executor", "dask"], ["--scheduler"]),
-    (["--preset", "paper-rough", "--alpha", "0.1:0.2:0.1", "--recontact", "plastic"], ["plastic", "cosim"]),
 ])
 def test_other_usage_errors_exit_2(capsys, tmp_path, args, names):
     assert main(["sweep", *args, "--out", str(tmp_path / "s")]) == 2
@@ -379,8 +378,8 @@ def test_reconfigure_keeps_the_instances_and_refuses_another_fleet():
         two = other.with_(vehicles=(v, Vehicle(v.M1, v.M2, v.k, v.c, 5.0)))
         with pytest.raises(ParameterError, match="vehicles"):
             system.reconfigure(two)
-        with pytest.raises(ParameterError, match="plastic"):
-            system.reconfigure(other.with_(recontact="plastic"))
+        with pytest.raises(ParameterError, match="n_modes"):   # more than the bridge FMU's modal slots
+            system.reconfigure(other.with_(n_modes=system.n_modal + 1))
     assert second.Dd == solve_cosim(other).Dd
     # the co-simulation against the monolithic solver: measured 4.7e-13 (coupling tolerance 1e-10)
     assert first.Dd == pytest.approx(solve(sc).Dd, rel=3e-11)

@@ -228,7 +228,7 @@ def test_speed_law():
 # --- the phase steps (vbi_kernels.vehicle.phases): what the vehicle FMU and master.monolithic step ---
 
 from vbi_kernels.vehicle.phases import (COMPLIANT, CONTACT, FLIGHT, IMPACT, Inputs, WheelState,  # noqa: E402
-                                        communication_step, contact_step, initial_state, phase_step,
+                                        communication_step, contact_step, impulse, initial_state, phase_step,
                                         wheel_outputs)
 from vbi_kernels.vehicle.tyre import Tyre  # noqa: E402
 
@@ -361,3 +361,40 @@ def test_initial_states_are_static_equilibrium(stepper):
     assert s["y1dd"] == pytest.approx(-WEIGHT / VEH.M1, rel=1e-12) and s["p_c"] == 0.0
     with pytest.raises(ValueError, match="phase 4"):
         phase_step(stepper, 1e-3, FLEET1, 4, WheelState.one(*[0.0] * 7), rest)
+
+
+@pytest.mark.parametrize("phase", [CONTACT, FLIGHT, IMPACT, COMPLIANT])
+def test_impulse_changes_the_wheel_velocity_alone(phase):
+    """impulse: y1' + J/M1 and nothing else (positions, accelerations, p_c bit for bit); J = 0
+    gives the state itself; in CONTACT the next step still ends on the surface; several wheels
+    and batch columns take one J each."""
+    st = Stepper.wilson(1.4)
+    start = Inputs(1e-3, 0.04, 0.5, 2e5)
+    s0 = initial_state(st, FLEET1, phase, start, TYRE, G)
+    J = 3.7e3
+    s1 = impulse(s0, FLEET1, J)
+    before, after = s0.floats(), s1.floats()
+    assert after.pop("y1d") == before.pop("y1d") + J / VEH.M1 and after == before
+    for zero in (0.0, -0.0, np.zeros(1)):
+        assert impulse(s0, FLEET1, zero) is s0
+    end = Inputs(-2e-3, -0.03, 3.0, 9e5)
+    stepped = phase_step(st, 1e-3, FLEET1, phase, s1, end, TYRE, G).floats()
+    plain = phase_step(st, 1e-3, FLEET1, phase, s0, end, TYRE, G).floats()
+    if phase == CONTACT:
+        assert (stepped["y1"], stepped["y1d"], stepped["y1dd"]) == end[:3]
+    assert stepped["y2"] != plain["y2"]                          # the body feels the wheel's jump
+    # two wheels (two vehicles), one impulse each; batch columns (N, K)
+    other = Vehicle(M1=4e3, M2=3e4, k=1e6, c=1e4)
+    fleet = Fleet.of([VEH, other])
+    two = WheelState(*(np.array([v, 2 * v]) for v in s0.floats().values()))
+    jumped = impulse(two, fleet, np.array([J, -2 * J]))
+    np.testing.assert_array_equal(jumped.y1d, two.y1d + np.array([J / VEH.M1, -2 * J / other.M1]))
+    cols = WheelState(*(np.stack([getattr(two, n)] * 3, 1) for n in ("y1", "y1d", "y1dd", "y2", "y2d", "y2dd",
+                                                                       "p_c")))
+    Js = np.array([[J, 0.0, -J], [0.0, 2 * J, 5.0]])
+    batch = impulse(cols, fleet, Js)
+    np.testing.assert_array_equal(batch.y1d, cols.y1d + Js / fleet.M1[:, None])
+    per_wheel = impulse(cols, fleet, np.array([J, -2 * J]))                 # one J per wheel, every column
+    np.testing.assert_array_equal(per_wheel.y1d, cols.y1d + (np.array([J, -2 * J]) / fleet.M1)[:, None])
+    np.testing.assert_array_equal(impulse(two, fleet, Js).y1d, two.y1d[:, None] + Js / fleet.M1[:, None])
+    assert batch.y1 is cols.y1 and batch.p_c is cols.p_c

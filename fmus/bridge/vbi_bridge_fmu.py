@@ -1,11 +1,14 @@
 """VbiBridge: the modal bridge (vbi_kernels.bridge.modal.ModalBridge) as an FMI 2.0 co-simulation slave:
 a declarative variable table, parameter parsing and calls into the kernels (``setup``:
-``ModalBridge.at_rest``; ``advance``: ``ModalBridge.advance``; outputs: ``under_wheels``,
-``monitor``).  Equations, variables, input timing and the error contract: README.md here.
+``ModalBridge.at_rest``; ``advance``: ``ModalBridge.impulse`` and ``ModalBridge.advance``;
+outputs: ``under_wheels``, ``monitor``, ``mobility_matrix``, ``kinetic_energy``,
+``point_velocity`` and ``StaticReference.step_response``).  Equations, variables, input
+timing and the error contract: README.md here; what a master may rely on: docs/interface.md.
 
-``fmus/build.py`` fixes ``axles``, ``monitors`` and ``modal`` (per-axle groups, monitor and modal
-output slots) through pythonfmu's ``newargs``, rewriting the defaults of ``__init__`` in the
-shipped copy: so no ``from __future__`` here (it prepends an import) and plain literal defaults.
+``fmus/build.py`` fixes ``axles``, ``monitors``, ``modal`` and ``points`` (per-axle groups, monitor,
+modal and deck-point output slots) through pythonfmu's ``newargs``, rewriting the defaults of
+``__init__`` in the shipped copy: so no ``from __future__`` here (it prepends an import) and
+plain literal defaults.
 """
 import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
@@ -16,12 +19,13 @@ from vbi_kernels.bridge.beam import Beam
 from vbi_kernels.bridge.modal import ModalBridge, travel
 from vbi_kernels.bridge.modes import modal_basis
 from vbi_kernels.bridge.roughness import FMU_KINDS, FMU_PARAMETERS, ROUGHNESS_KINDS, fmu_roughness
-from vbi_kernels.common.errors import ParameterError, check_whole
+from vbi_kernels.bridge.static import StaticReference
+from vbi_kernels.common.errors import ParameterError, check_nonnegative, check_whole
 from vbi_kernels.common.steppers import make_stepper
 from fmus.support import ERROR_ROW, MAX_SUBSTEPS, SlaveSupport, finite_inputs, parse_floats
 
 PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causality.output
-FIXED, CONT, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Initial.exact
+FIXED, CONT, DISC, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete, Fmi2Initial.exact
 
 # parameters: name, type, start, description (the roughness ones as vbi_kernels.bridge.roughness declares them)
 PARAMETERS = (
@@ -50,6 +54,25 @@ AXLE_OUTPUTS = (("u", "m", "deck surface w + r under the axle (eq. 2)"), ("ud", 
 MONITOR_OUTPUTS = (("w", "m", "upward deflection"), ("M", "N m", "sagging moment EI w''"),
                    ("monitor_x", "m", "position (0: slot unused)"))
 MODAL_OUTPUTS = (("q", "m", "modal co-ordinate"), ("qd", "m/s", "modal velocity"))
+# appended after the groups above (value references in this order, ``error`` last)
+AXLE_PARAMETERS = (("W", "N", "static axle load (M1 + M2) g, the load of the static reference, >= 0 "
+                              "(0 leaves the axle out of it)"),)
+DECK_OUTPUTS = (("length", "m", "total length L = sum of the spans: an axle is on the deck for 0 <= x <= L"),
+                ("r_entry", "m", "roughness at x = 0: the level of the approach road"),
+                ("kinetic_energy", "J", "kinetic energy of the bridge, 1/2 sum_j m_j qd_j^2"))
+COUNT_OUTPUTS = (("monitor_count", "monitor slots in use: the first ones (-)"),
+                 ("mode_count", "modal slots in use, min(n_modes, modal) (-)"))
+STATIC_OUTPUTS = (("w_static", "m", "static deflection (up) under the loads W at the axle positions at the step end"),
+                  ("M_static", "N m", "static sagging moment under the loads W at the step end"),
+                  ("w_static_min", "m", "lowest static deflection over the step (step end and monitor crossings)"),
+                  ("M_static_max", "N m", "largest static moment over the step (step end and monitor crossings)"))
+PAIR_OUTPUTS = (("mobility", "1/kg", "impulse mobility sum_j Phi_j(x_i) Phi_j(x_l) / m_j between the points "
+                                     "under the axles; 0 if either is off the bridge"),)
+POINT_OUTPUTS = (("point_x", "m", "position (p - 1) L / (P - 1) on the deck"),
+                 ("wd", "m/s", "deck velocity dw/dt at point_x"))
+# discrete Real inputs per axle, appended after every output group (before ``error``)
+IMPULSE_INPUTS = (("J", "N s", "impulse of the deck on the wheel, upward on the wheel (downward on the deck), "
+                               "applied at the start of every step while nonzero (set it back to 0)"),)
 # kernel ParameterError.field -> the FMU parameter a user has to change (roughness: fmu_roughness)
 _FIELD_TO_PARAMETER = {"left": "left_end", "right": "right_end", "ends": "left_end/right_end", "n": "n_modes",
                        "monitors": "monitor_positions"}
@@ -63,14 +86,17 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
                    "outputs the deck surface under each axle (eqs. 2-4) and monitor deflections/moments")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.2, step_size=0.001)
     # built in setup(), never mutated afterwards: rollback shares them instead of copying
-    SHARED_STATE = frozenset({"_bridge", "_slices"})
+    SHARED_STATE = frozenset({"_bridge", "_static", "_W", "_slices", "_out_names"})
 
-    def __init__(self, axles=1, monitors=8, modal=50, **kwargs):
+    def __init__(self, axles=1, monitors=8, modal=50, points=201, **kwargs):
         super().__init__(**kwargs)
         # set at build time (fmus/build.py checks them): an error here is the builder's
-        self.n_axles, self.n_slots, self.n_modal = (check_whole(name, value, low) for name, value, low in
-                                                    (("axles", axles, 1), ("monitors", monitors, 0), ("modal", modal, 0)))
+        self.n_axles, self.n_slots, self.n_modal, self.n_points = (
+            check_whole(name, value, low) for name, value, low in
+            (("axles", axles, 1), ("monitors", monitors, 0), ("modal", modal, 0), ("points", points, 0)))
         self._input_names = tuple(f"{q}_{i}" for q in ("x", "v", "a", "F") for i in range(1, self.n_axles + 1))
+        self._impulse_names = tuple(f"{name}_{i}" for name, _, _ in IMPULSE_INPUTS
+                                    for i in range(1, self.n_axles + 1))
         self.error = ""
         self._t, self._initialized = 0.0, False
         self.register_table((name, PARAM, FIXED, kind, start, None, text) for name, kind, start, text in PARAMETERS)
@@ -80,46 +106,82 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
                 self.register_variable(Real(f"{name}_{i}", causality=INPUT, variability=CONT,
                                             description=f"axle {i}: {what} ({unit})"))
         # Real outputs live in one array (rollback copies one array, not hundreds of
-        # attributes); each variable reads its entry through a getter.
-        groups = ([(n, self.n_axles, f"axle {{}}: {what} ({u}); 0 off the bridge") for n, u, what in AXLE_OUTPUTS]
-                  + [(n, self.n_slots, f"monitor {{}}: {what} ({u})") for n, u, what in MONITOR_OUTPUTS]
-                  + [(n, self.n_modal, f"mode {{}}: {what} ({u}); 0 beyond n_modes") for n, u, what in MODAL_OUTPUTS])
-        ends = np.cumsum([0] + [count for _, count, _ in groups]).tolist()
-        self._slices = {name: slice(a, b) for (name, _, _), a, b in zip(groups, ends, ends[1:])}
+        # attributes); each variable reads its entry through a getter.  A group is
+        # (key, variable names, descriptions), contiguous in the array.
+        axles, slots = range(1, self.n_axles + 1), range(1, self.n_slots + 1)
+        modal, points = range(1, self.n_modal + 1), range(1, self.n_points + 1)
+        per_axle = [(n, [f"{n}_{i}" for i in axles], [f"axle {i}: {what} ({u}); 0 off the bridge" for i in axles])
+                    for n, u, what in AXLE_OUTPUTS]
+        per_slot = [(n, [f"{n}_{k}" for k in slots], [f"monitor {k}: {what} ({u})" for k in slots])
+                    for n, u, what in MONITOR_OUTPUTS]
+        per_mode = [(n, [f"{n}_{j}" for j in modal], [f"mode {j}: {what} ({u}); 0 beyond n_modes" for j in modal])
+                    for n, u, what in MODAL_OUTPUTS]
+        deck = [(n, [n], [f"{what} ({u})"]) for n, u, what in DECK_OUTPUTS]
+        static = [(n, [f"{n}_{k}" for k in slots], [f"monitor {k}: {what} ({u})" for k in slots])
+                  for n, u, what in STATIC_OUTPUTS]
+        pairs = [(f"{n}_pairs", [f"{n}_{i}_{l}" for i in axles for l in axles],
+                  [f"axles {i}, {l}: {what} ({u})" for i in axles for l in axles]) for n, u, what in PAIR_OUTPUTS]
+        per_point = [(n, [f"{n}_{p}" for p in points], [f"point {p}: {what} ({u})" for p in points])
+                     for n, u, what in POINT_OUTPUTS]
+        groups = per_axle + per_slot + per_mode + deck + static + pairs + per_point
+        ends = np.cumsum([0] + [len(names) for _, names, _ in groups]).tolist()
+        self._slices = {key: slice(a, b) for (key, _, _), a, b in zip(groups, ends, ends[1:])}
+        self._out_names = tuple(name for _, names, _ in groups for name in names)
         self._out = np.zeros(ends[-1])
-        per_axle = len(AXLE_OUTPUTS)
-        order = ([(g, i) for i in range(1, self.n_axles + 1) for g in groups[:per_axle]]
-                 + [(g, k) for g in groups[per_axle:] for k in range(1, g[1] + 1)])
-        for (name, _, text), k in order:
-            index = self._slices[name].start + k - 1
-            self.register_variable(Real(f"{name}_{k}", causality=OUTPUT, variability=CONT, initial=EXACT,
-                                        description=text.format(k), getter=lambda i=index: float(self._out[i])))
+
+        def register_outputs(entries):   # (key, position in the group, name, description)
+            for key, k, name, text in entries:
+                self.register_variable(Real(name, causality=OUTPUT, variability=CONT, initial=EXACT, description=text,
+                                            getter=lambda i=self._slices[key].start + k: float(self._out[i])))
+
+        def entries(some):
+            return [(key, k, name, text) for key, names, texts in some for k, (name, text) in enumerate(zip(names, texts))]
+
+        # the first value references as before: u, ud, udd, mobility per axle, then monitors and modes
+        register_outputs([(key, i, names[i], texts[i]) for i in range(self.n_axles) for key, names, texts in per_axle]
+                         + entries(per_slot + per_mode))
+        self.register_table((f"{name}_{i}", PARAM, FIXED, Real, 0.0, None, f"axle {i}: {what} ({u})")
+                            for i in axles for name, u, what in AXLE_PARAMETERS)
+        register_outputs(entries(deck))
+        self.register_table((name, OUTPUT, DISC, Integer, 0, None, what) for name, what in COUNT_OUTPUTS)
+        register_outputs(entries(static + pairs + per_point))
+        self.register_table((f"{name}_{i}", INPUT, DISC, Real, 0.0, None, f"axle {i}: {what} ({u})")
+                            for name, u, what in IMPULSE_INPUTS for i in axles)
         self.register_table([ERROR_ROW])
 
     # -- SlaveSupport hooks ------------------------------------------------------------
     def setup(self):
         """Build the bridge from the parameters; state at rest with consistent q''."""
-        self._bridge, self._slot_x, self._substeps = self._build()
+        self._bridge, self._static, self._W, self._slot_x, self._substeps = self._build()
         x, v, a, F = self._inputs()
+        self._impulses()                                  # checked here, applied from the first step on
         self._q, self._qd, self._qdd = self._bridge.at_rest(x, F)
         self._F_prev = F
-        self._out[self._slices["monitor_x"]][:len(self._slot_x)] = self._slot_x
-        self._publish(x, v, a)
+        bridge, out, sl = self._bridge, self._out, self._slices
+        out[sl["monitor_x"]][:len(self._slot_x)] = self._slot_x
+        out[sl["length"]] = bridge.modes.beam.length
+        out[sl["r_entry"]] = bridge.roughness(np.zeros(1))[0]
+        out[sl["point_x"]] = bridge.points
+        self.monitor_count, self.mode_count = len(self._slot_x), min(self.n_modal, bridge.n)
+        self._publish(x, v, a, 0.0)
 
     def advance(self, t, h):
-        """One communication step of length h (s) in ``substeps`` equal steps."""
+        """One communication step of length h (s) in ``substeps`` equal steps, after the
+        impulses J at its start (the axles at x0 on the deck)."""
         x0, v0, a0, F1 = self._inputs()
-        q, qd, qdd = self._bridge.advance(h, self._q, self._qd, self._qdd, x0, v0, a0, self._F_prev, F1,
+        qd = self._bridge.impulse(self._qd, x0, self._impulses())
+        q, qd, qdd = self._bridge.advance(h, self._q, qd, self._qdd, x0, v0, a0, self._F_prev, F1,
                                           self._substeps)
         if not (np.isfinite(q).all() and np.isfinite(qd).all() and np.isfinite(qdd).all()):
             raise FloatingPointError("the modal state is no longer finite")
         self._q, self._qd, self._qdd, self._F_prev = q, qd, qdd, F1
-        self._publish(travel(x0, v0, a0, h), v0 + a0 * h, a0)
+        self._publish(x0, v0, a0, h)
 
     # -- helpers -------------------------------------------------------------------------
     def _build(self):
-        """(ModalBridge, output monitor positions, substeps); a bad value raises ValueError
-        naming the FMU parameter (kernel field names translated, value as the user set it)."""
+        """(ModalBridge, StaticReference of the output monitors, axle loads W, output monitor
+        positions, substeps); a bad value raises ValueError naming the FMU parameter (kernel
+        field names translated, value as the user set it)."""
         try:
             spans = parse_floats("spans", self.spans)
             EI, rhoA = (parse_floats(name, getattr(self, name)) for name in ("EI", "rhoA"))
@@ -131,7 +193,9 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
             rough = fmu_roughness(self.roughness, {p.fmu: getattr(self, p.fmu) for p in FMU_PARAMETERS}, beam.length)
             extra = parse_floats("monitor_positions", self.monitor_positions) if str(self.monitor_positions).strip() else ()
             monitors = tuple(map(float, beam.midspans)) + extra
-            bridge = ModalBridge(modal_basis(beam, n_modes), stepper, rough, self.damping, monitors)
+            W = np.array([check_nonnegative(f"W_{i}", getattr(self, f"W_{i}")) for i in range(1, self.n_axles + 1)])
+            bridge = ModalBridge(modal_basis(beam, n_modes), stepper, rough, self.damping, monitors,
+                                 np.linspace(0.0, beam.length, self.n_points))
         except ParameterError as exc:
             name = _FIELD_TO_PARAMETER.get(exc.field, exc.field)
             shown = getattr(self, name) if name in self.__dict__ else exc.value   # as the user set it
@@ -139,23 +203,34 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         if len(monitors) > self.n_slots:
             self.log(f"{len(monitors)} monitor positions but {self.n_slots} output slots: "
                      f"positions {monitors[self.n_slots:]} are not output", Fmi2Status.warning)
-        return bridge, monitors[:self.n_slots], int(self.substeps)
+        slot_x = monitors[:self.n_slots]
+        return bridge, StaticReference(beam, slot_x), W, slot_x, int(self.substeps)
 
     def _inputs(self):
         """x, v, a (step start), F (step end) as arrays (N,); ValueError naming a non-finite one."""
         return tuple(np.array(finite_inputs(self, self._input_names)).reshape(4, self.n_axles))
 
-    def _publish(self, x, v, a):
-        """Outputs at positions x (speeds v, accelerations a) from the current modal state."""
+    def _impulses(self):
+        """The impulses J (N s) as an array (N,); ValueError naming a non-finite one."""
+        return np.array(finite_inputs(self, self._impulse_names))
+
+    def _publish(self, x0, v0, a0, h):
+        """Outputs at the end of a step of length h (0 at initialisation) from axle positions
+        x0, speeds v0 and accelerations a0 at its start, from the current modal state."""
         bridge, out, sl = self._bridge, self._out, self._slices
+        x, v, a = travel(x0, v0, a0, h), v0 + a0 * h, a0
         for (name, _, _), values in zip(AXLE_OUTPUTS, bridge.under_wheels(self._q, self._qd, self._qdd, x, v, a)):
             out[sl[name]] = values
         m, n_mon = min(self.n_modal, bridge.n), len(self._slot_x)
         out[sl["q"]][:m], out[sl["qd"]][:m] = self._q[:m], self._qd[:m]
         w, M = bridge.monitor(self._q)
         out[sl["w"]][:n_mon], out[sl["M"]][:n_mon] = w[:n_mon], M[:n_mon]
+        out[sl["kinetic_energy"]] = bridge.kinetic_energy(self._qd)
+        for name, values in zip(("w_static", "M_static", "w_static_min", "M_static_max"),
+                                self._static.step_response(x0, v0, a0, h, self._W)):
+            out[sl[name]][:n_mon] = values
+        out[sl["mobility_pairs"]] = bridge.mobility_matrix(x).ravel()
+        out[sl["wd"]] = bridge.point_velocity(self._qd)
         bad = np.flatnonzero(~np.isfinite(out))
         if bad.size:   # e.g. a speed so large that v^2 r'' overflows
-            name = next(n for n, part in sl.items() if part.start <= bad[0] < part.stop)
-            k = bad[0] - sl[name].start + 1
-            raise FloatingPointError(f"output {name}_{k} = {float(out[bad[0]])!r} is not finite")
+            raise FloatingPointError(f"output {self._out_names[bad[0]]} = {float(out[bad[0]])!r} is not finite")

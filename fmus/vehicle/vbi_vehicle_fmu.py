@@ -1,9 +1,10 @@
 """VbiVehicle: the 2-DOF vehicle of Cheng et al. (1999) as an FMI 2.0 co-simulation slave.
 
 A declarative variable table, the parameter checks and calls into ``vbi_kernels.vehicle.phases``
-(the phase steps, the substeps, the linear input ramp); no numerics here.  Inputs are the
-values at the END of the step; with ``contact = rigid`` the master sets ``mode`` (1 contact,
-2 flight, 3 impact), with ``compliant`` the tyre decides.  See fmus/vehicle/README.md.
+(the phase steps, the substeps, the linear input ramp, the impulse); no numerics here.  Inputs
+are the values at the END of the step (the impulse J: at its start); with ``contact = rigid``
+the master sets ``mode`` (1 contact, 2 flight, 3 impact), with ``compliant`` the tyre decides.
+See fmus/vehicle/README.md.
 
 (No ``from __future__`` import here: with ``newargs`` pythonfmu prepends an import to the
 shipped copy of the script, which would make it a syntax error.)
@@ -20,7 +21,7 @@ from vbi_kernels.common.steppers import make_stepper
 from vbi_kernels.vehicle.kinematics import SpeedLaw
 from vbi_kernels.vehicle.model import Fleet, Vehicle
 from vbi_kernels.vehicle.phases import (COMPLIANT, CONTACT, CONTACT_MODELS, FIELDS, FLIGHT, IMPACT, Inputs, WheelState,
-                                        communication_step, initial_state, wheel_outputs)
+                                        communication_step, impulse, initial_state, wheel_outputs)
 from vbi_kernels.vehicle.tyre import Tyre
 from fmus.support import ERROR_ROW, MAX_SUBSTEPS, SlaveSupport, finite_inputs, finite_outputs, problem
 
@@ -68,6 +69,8 @@ VARIABLES = (
     ("a", OUTPUT, CONT, Real, 0.0, "m/s2", "horizontal acceleration"),
     ("gap", OUTPUT, CONT, Real, 0.0, "m", "y1 - u (negative: tyre compressed beyond static)"),
     ("in_contact", OUTPUT, DISC, Integer, 1, None, "1 if the deck carries the wheel at the end of the step"),
+    ("J", INPUT, DISC, Real, 0.0, "N.s",
+     "impulse on the wheel, upward, at the start of every step while nonzero: y1d += J/M1 (set it back to 0)"),
     ERROR_ROW,
 )
 
@@ -110,6 +113,7 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         self._fleet = Fleet.of([self._vehicle])
         self._speed = SpeedLaw(self.v0, self.a0, self.x0)
         self._inputs = Inputs(*finite_inputs(self, INPUTS))
+        finite_inputs(self, ("J",))                       # checked here, applied from the first step on
         self._phase = COMPLIANT if self.contact == "compliant" else self._checked_mode()
         self._publish(initial_state(self._stepper, self._fleet, self._phase, self._inputs, self._tyre, self.g),
                       self._t, self._inputs.u)
@@ -117,10 +121,11 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
     # -- one communication step -------------------------------------------------------------
     def advance(self, t, h):
         end = Inputs(*finite_inputs(self, INPUTS))
+        J, = finite_inputs(self, ("J",))
         if self._phase != COMPLIANT:
             # a mode set by the master changes the equations from here on, not the state
             self._phase = self._checked_mode()
-        state = WheelState.one(*(getattr(self, name) for name in FIELDS))
+        state = impulse(WheelState.one(*(getattr(self, name) for name in FIELDS)), self._fleet, J)
         self._publish(communication_step(self._stepper, h, self._fleet, self._phase, state, self._inputs, end,
                                          self.substeps, self._tyre, self.g), t + h, end.u)
         self._inputs = end

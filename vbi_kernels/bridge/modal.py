@@ -6,7 +6,8 @@ with F_s the upward force of the deck on wheel s (the contact force p_c of eq. 1
 contact, the impact force during impact, 0 in flight).  Substituting eq. (1) for F_s
 gives back eq. (27)-(33); keeping F_s as the interface variable is what lets the
 monolithic solver and the co-simulation master solve the same discrete equations.
-The surface under a wheel and its total rates follow eqs. (2)-(4).
+The surface under a wheel and its total rates follow eqs. (2)-(4).  A perfectly plastic
+impact is a jump of the modal velocities under point impulses (``ModalBridge.impulse``).
 
 A step with moving wheels (``ModalBridge.advance``): within a step of length h a wheel
 moves as x(s) = x0 + v0 s + a0 s^2/2 and its force varies linearly from F0 to F1; it
@@ -50,6 +51,8 @@ class ModalBridge:
         Modal damping ratios (-), 0 by default as in the paper.
     monitors : array (n_mon,)
         Positions (m) where deflection and bending moment are reported.
+    points : array (P,)
+        Positions (m) on [0, L] where ``point_velocity`` gives the deck velocity.
     """
 
     modes: Modes
@@ -57,8 +60,10 @@ class ModalBridge:
     roughness: object = field(default_factory=Smooth)
     damping: object = 0.0
     monitors: tuple = ()
+    points: tuple = ()
     _c: np.ndarray = field(init=False, repr=False)
     _monitor_shapes: tuple = field(init=False, repr=False)
+    _point_shapes: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         zeta = np.broadcast_to(np.asarray(self.damping, dtype=float), (self.modes.n,))
@@ -70,6 +75,11 @@ class ModalBridge:
             if not 0.0 <= x <= length:
                 raise ParameterError("monitors", x, f"must lie on the bridge, 0 <= x <= {length:g} m")
         object.__setattr__(self, "monitors", monitors)
+        points = tuple(float(x) for x in self.points)
+        for x in points:
+            if not 0.0 <= x <= length:
+                raise ParameterError("points", x, f"must lie on the bridge, 0 <= x <= {length:g} m")
+        object.__setattr__(self, "points", points)
         with np.errstate(over="ignore"):
             c = 2.0 * zeta * self.modes.omega * self.modes.mass
         if not np.isfinite(c).all():   # a ratio like 1e300: finite, but its modal dashpot is not
@@ -80,6 +90,7 @@ class ModalBridge:
         phi, _, phi2 = self.modes.shapes(np.asarray(monitors), (0, 1, 2))
         EI = np.asarray(self.modes.beam.EI)[self.modes.beam.locate(np.asarray(monitors))[0]]
         object.__setattr__(self, "_monitor_shapes", (phi, phi2 * EI))
+        object.__setattr__(self, "_point_shapes", self.modes.shapes(np.asarray(points, dtype=float), (0,))[0])
 
     @property
     def n(self) -> int:
@@ -184,6 +195,49 @@ class ModalBridge:
         phi = self.modes.shapes(np.asarray(x, dtype=float), (0,))[0]
         return (phi * phi / self.modes.mass[:, None]).sum(axis=0)
 
+    def mobility_matrix(self, x):
+        """Impulse mobility matrix (1/kg), (N, N), of the bare deck between the points x (N,):
+        sum_j Phi_j(x_i) Phi_j(x_l) / m_j, the velocity change at x_i per unit impulse at x_l.
+        Symmetric (exactly) with ``mobility`` on its diagonal; the rows and columns of
+        positions off the deck (beyond [0, L] by more than END_SLACK L, as ``under_wheels``) are 0."""
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        out = np.zeros((x.size, x.size))
+        on = np.flatnonzero(self.on_deck(x, END_SLACK * self.modes.beam.length))
+        if on.size:
+            phi = self.modes.shapes(x[on], (0,))[0]
+            A = phi.T @ (phi / self.modes.mass[:, None])
+            A = 0.5 * (A + A.T)                        # a + b == b + a: symmetric to the bit
+            A[np.diag_indices(on.size)] = self.mobility(x[on])
+            out[np.ix_(on, on)] = A
+        return out
+
+    def impulse(self, qd, x, J):
+        """Modal velocities just after point impulses J (N s, upward on the wheels at x (N,),
+        so downward on the deck): qd - sum_i Phi(x_i) J_i / m, the displacements and
+        accelerations unchanged (a perfectly plastic impact: docs/readings.md, Impact).
+        A position off the deck (beyond [0, L] by more than END_SLACK L, as
+        ``mobility_matrix``) applies nothing.  qd (n,) or (n, K); J (N,) or (N, K).  With no
+        nonzero impulse on the deck, a copy of qd, bit for bit."""
+        qd = np.array(qd, dtype=float)
+        x, J = np.atleast_1d(np.asarray(x, dtype=float)), np.asarray(J, dtype=float)
+        on = self.on_deck(x, END_SLACK * self.modes.beam.length)
+        if not np.any(J[on]):
+            return qd
+        phi = self.modes.shapes(x[on], (0,))[0]
+        dqd = (phi @ J[on]) / self.modes.mass.reshape((-1,) + (1,) * (J.ndim - 1))
+        return qd - dqd.reshape(dqd.shape + (1,) * (qd.ndim - dqd.ndim))
+
+    def kinetic_energy(self, qd):
+        """Kinetic energy (J) of the bridge, 1/2 sum_j m_j qd_j^2 (the shapes are orthogonal
+        in the mass), for modal velocities qd (n,) (or (n, K): one per column)."""
+        qd = np.asarray(qd, dtype=float)
+        m = self.modes.mass.reshape((-1,) + (1,) * (qd.ndim - 1))
+        return 0.5 * (m * qd * qd).sum(axis=0)
+
     def velocity_field(self, qd, x):
         """Deck velocity dw/dt (m/s) at positions x."""
         return self.modes.shapes(np.asarray(x, dtype=float), (0,))[0].T @ qd
+
+    def point_velocity(self, qd):
+        """``velocity_field`` at the bridge's ``points`` (shapes evaluated once, at construction)."""
+        return self._point_shapes.T @ qd

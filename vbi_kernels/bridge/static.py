@@ -6,6 +6,10 @@ consistent nodal load plus the clamped-clamped particular solution g = p - H(p),
 is the free-space solution and H(p) its Hermite interpolant; no extra mesh nodes, hence
 no tiny elements near the evaluation points.
 
+``StaticReference`` is the static reference of the magnification factors at fixed monitor
+points: the response to axle loads at given positions and its extremes over a step of
+moving axles (the bridge FMU's static outputs, the monolithic solver's static maxima).
+
 Influence lines come from reciprocity: the deflection at x_e due to a unit load at x is the
 deflection at x due to a unit load at x_e (Maxwell), and the sagging moment at x_e due to a
 unit downward load at x is minus the deflection at x caused by a unit kink
@@ -13,12 +17,15 @@ unit downward load at x is minus the deflection at x caused by a unit kink
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from .beam import Beam, free_dofs
+from .modal import travel
 from ..common.errors import ParameterError
 
-__all__ = ["influence_lines", "static_response"]
+__all__ = ["influence_lines", "static_response", "StaticReference"]
 
 
 def _hermite(xl, l):
@@ -62,7 +69,7 @@ def _unit_cases(beam, x_e):
     F[1, rows, dofs] = EI[:, None] * _hermite_dd(a, l)  # of an imposed curvature delta(x - a)
     K, keep = _stiffness(beam)
     U = np.zeros_like(F)
-    U[:, :, keep] = np.linalg.solve(K, F[:, :, keep].reshape(-1, keep.sum()).T).T.reshape(2, m, -1)
+    U[:, :, keep] = np.linalg.solve(K, F[:, :, keep].reshape(-1, keep.sum()).T).T.reshape(2, m, keep.sum())
     return U, span, a, EI
 
 
@@ -101,16 +108,26 @@ def influence_lines(beam: Beam, x_eval, x_load):
         span joint the value is that just right of it (continuous anyway).
     """
     x_e = np.atleast_1d(np.asarray(x_eval, dtype=float)).ravel()
+    _check_positions(beam, "x_eval", x_e, loads=False)
+    return _lines(beam, _unit_cases(beam, x_e), x_load)
+
+
+def _check_positions(beam, name, arr, loads):
+    """ParameterError ``name`` for a position that is not finite or (not ``loads``) off [0, L]."""
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(name, arr[~np.isfinite(arr)][0], "must be finite")
+    outside = (arr < 0) | (arr > beam.length)
+    if not loads and outside.any():
+        raise ParameterError(name, arr[outside][0], f"must lie on the bridge, in [0, {beam.length}] m")
+
+
+def _lines(beam, cases, x_load):
+    """Influence lines (w, M), each (m, K), of the unit cases ``cases`` (``_unit_cases`` of
+    the m response points) for unit downward loads at x_load (K,); 0 for a load off [0, L]."""
     x_l = np.atleast_1d(np.asarray(x_load, dtype=float)).ravel()
+    _check_positions(beam, "x_load", x_l, loads=True)
+    U, e_span, e_a, e_EI = cases
     L = beam.length
-    for name, arr, lo_ok in (("x_eval", x_e, False), ("x_load", x_l, True)):
-        if not np.all(np.isfinite(arr)):
-            raise ParameterError(name, arr[~np.isfinite(arr)][0], "must be finite")
-        outside = (arr < 0) | (arr > L)
-        if not lo_ok and outside.any():
-            bad = arr[outside][0]
-            raise ParameterError(name, bad, f"must lie on the bridge, in [0, {L}] m")
-    U, e_span, e_a, e_EI = _unit_cases(beam, x_e)
     on = (x_l >= 0) & (x_l <= L)
     span, xl = beam.locate(np.where(on, x_l, 0.0))  # off-bridge loads: any finite dummy
     l = np.asarray(beam.spans)[span]
@@ -156,3 +173,83 @@ def static_response(beam: Beam, x_loads, loads, x_eval):
         raise ParameterError("loads", loads, "must be finite")
     w, M = influence_lines(beam, x_eval, x_l)
     return w @ P, M @ P
+
+
+@dataclass(frozen=True)
+class StaticReference:
+    """Static deflection and moment at fixed monitor points under axle loads (exact
+    influence lines; the unit cases of the monitors are solved once, here).
+
+    Attributes
+    ----------
+    beam : Beam
+    monitors : tuple of float
+        Response points (m), within [0, L].
+    """
+
+    beam: Beam
+    monitors: tuple = ()
+    _cases: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        x_e = np.atleast_1d(np.asarray(self.monitors, dtype=float)).ravel()
+        _check_positions(self.beam, "monitors", x_e, loads=False)
+        object.__setattr__(self, "monitors", tuple(map(float, x_e)))
+        object.__setattr__(self, "_cases", _unit_cases(self.beam, x_e))
+
+    def response(self, x, loads):
+        """Static (w, M) at the monitors, each (m,), for downward loads (N,) (N) at
+        positions x (N,) (m); an axle off [0, L] carries nothing.  w is upward (negative
+        under a downward load), M the sagging moment, as ``influence_lines``."""
+        w, M = self._responses(np.atleast_1d(np.asarray(x, dtype=float))[None, :], loads)
+        return w[:, 0], M[:, 0]
+
+    def step_extremes(self, x0, v0, a0, h, loads):
+        """(w_min, M_max), each (m,): the lowest static deflection and the largest static
+        moment at each monitor over a step [0, h] in which axle i moves as
+        ``travel(x0_i, v0_i, a0_i, s)``: taken at the step end s = h and at every s in
+        (0, h] at which an axle stands on a monitor point (both roots of the quadratic;
+        the axle then at the monitor position itself).  h = 0: the response at x0."""
+        return self.step_response(x0, v0, a0, h, loads)[2:]
+
+    def step_response(self, x0, v0, a0, h, loads):
+        """(w, M, w_min, M_max), each (m,): ``response`` at the step end and ``step_extremes``
+        of the same step, in one evaluation."""
+        w, M = self._responses(self.instants(x0, v0, a0, h), loads)
+        return w[:, 0], M[:, 0], w.min(axis=1), M.max(axis=1)
+
+    def instants(self, x0, v0, a0, h):
+        """Axle positions (K, N) at the instants ``step_extremes`` takes: the step end first,
+        then one row per crossing of an axle over a monitor point inside (0, h]."""
+        x0, v0, a0 = np.broadcast_arrays(*(np.atleast_1d(np.asarray(arr, dtype=float)) for arr in (x0, v0, a0)))
+        h = float(h)
+        end = travel(x0, v0, a0, h)
+        xm = np.asarray(self.monitors)[None, :]
+        if h <= 0.0 or xm.size == 0:
+            return end[None, :]
+        # roots of a0/2 s^2 + v0 s - d = 0, d = xm - x0, without cancellation (as SpeedLaw.time_at)
+        d = xm - x0[:, None]                              # (N, m)
+        v, a = v0[:, None], a0[:, None]
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            sq = np.sqrt(v * v + 2.0 * a * d)             # nan: the axle turns back before xm
+            b = v + np.where(v < 0.0, -sq, sq)
+            roots = np.stack([2.0 * d / b,                                    # the one of time_at
+                              np.where(a != 0.0, -b / a, np.nan)])            # the other (a0 != 0)
+            inside = np.isfinite(roots) & (roots > 0.0) & (roots <= h)
+        which, axle, monitor = np.nonzero(inside)
+        s = roots[which, axle, monitor]
+        X = travel(x0[None, :], v0[None, :], a0[None, :], s[:, None])
+        X[np.arange(s.size), axle] = xm[0, monitor]       # the crossing axle on the point
+        return np.concatenate([end[None, :], X])
+
+    def _responses(self, X, loads):
+        """Static (w, M), each (m, K), at the monitors for axle positions X (K, N)."""
+        X = np.asarray(X, dtype=float)
+        P = np.atleast_1d(np.asarray(loads, dtype=float)).ravel()
+        if P.shape != X.shape[1:]:
+            raise ParameterError("loads", loads, f"needs one load per position ({X.shape[1]}), got {P.size}")
+        if not np.all(np.isfinite(P)):
+            raise ParameterError("loads", loads, "must be finite")
+        il_w, il_M = _lines(self.beam, self._cases, X.ravel())
+        shape = (len(self.monitors),) + X.shape
+        return (il_w.reshape(shape) * P).sum(-1), (il_M.reshape(shape) * P).sum(-1)

@@ -12,14 +12,15 @@ What both the vehicle FMU and ``master.monolithic`` step (equations in ``model.p
   force of the end state (``tyre.step_compliant_ends``); p_c := that force.
 
 A mode switch changes the equations, not the state: the step carries the state into the
-new phase.  Every field of ``WheelState`` is an array over the wheels (N,), possibly with
-trailing batch columns (N, K) (master.monolithic's affine columns); a phase step is affine
-in its end inputs.  The codes 1, 2, 3 are the vehicle FMU's ``mode`` input; 5 is
+new phase.  An impulse on the wheel (``impulse``, a perfectly plastic impact) changes y1'
+alone, before a step.  Every field of ``WheelState`` is an array over the wheels (N,),
+possibly with trailing batch columns (N, K) (master.monolithic's affine columns); a phase
+step is affine in its end inputs.  The codes 1, 2, 3 are the vehicle FMU's ``mode`` input; 5 is
 master.state's TYRE.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -29,7 +30,7 @@ from .tyre import step_compliant_ends
 
 __all__ = ["CONTACT", "FLIGHT", "IMPACT", "COMPLIANT", "PHASES", "CONTACT_MODELS", "FIELDS", "Inputs", "WheelState",
            "contact_step", "free_step", "compliant_step", "phase_step", "communication_step",
-           "initial_state", "wheel_outputs"]
+           "initial_state", "impulse", "wheel_outputs"]
 
 CONTACT, FLIGHT, IMPACT, COMPLIANT = 1, 2, 3, 5
 PHASES = (CONTACT, FLIGHT, IMPACT, COMPLIANT)
@@ -130,6 +131,23 @@ def communication_step(stepper, h, fleet, phase, state: WheelState, start: Input
         s = i / n
         state = phase_step(stepper, h / n, fleet, phase, state, end if i == n else start.ramp(end, s), tyre, g)
     return state
+
+
+def impulse(state: WheelState, fleet, J) -> WheelState:
+    """The state just after impulses J (N s, upward on the wheels; (N,) or (N, K), or one
+    number for all): y1' + J / M1, everything else (positions, accelerations, p_c) unchanged;
+    in any phase (in CONTACT the next step carries the wheel to the surface as usual).
+    With J = 0 ``state`` itself, bit for bit."""
+    J = np.asarray(J, dtype=float)
+    if not np.any(J):
+        return state
+    y1d = np.asarray(state.y1d)
+    ndim = max(y1d.ndim, J.ndim)
+
+    def wheels_first(a):                              # (N, ...): trailing batch axes appended
+        return a.reshape(a.shape + (1,) * (ndim - a.ndim)) if a.ndim else a
+
+    return replace(state, y1d=wheels_first(y1d) + wheels_first(J) / wheels_first(np.asarray(fleet.M1)))
 
 
 def initial_state(stepper, fleet, phase, inputs: Inputs, tyre=None, g=GRAVITY) -> WheelState:
