@@ -63,12 +63,6 @@ class CosimState(State):
     F_rate: np.ndarray = None   # dF/dt over the last step (N/s): the predictor of the next
     clocks: tuple = ()          # time of each vehicle FMU: one off the bridge is not stepped
     udd: np.ndarray = None      # deck acceleration under each wheel (eq. 4), m/s^2
-    # the bridge FMU's other outputs at this state (docs/interface.md)
-    w_static_min: np.ndarray = None    # lowest static deflection over the step, per monitor (m)
-    M_static_max: np.ndarray = None    # largest static moment over the step, per monitor (N m)
-    wd: np.ndarray = None              # deck velocity at the FMU's points (m/s)
-    kinetic: float = 0.0               # kinetic energy of the bridge (J)
-    mobility: np.ndarray = None        # (N, N) impulse mobility between the wheel points (1/kg)
 
 
 @dataclass
@@ -194,11 +188,12 @@ class CosimSystem:
         self.deck_points = b.get([f"point_x_{p}" for p in range(1, b.count("point_x_") + 1)])
         monitors, modes = range(1, n_mon + 1), range(1, n + 1)
         groups = {"w": [f"w_{k}" for k in monitors], "M": [f"M_{k}" for k in monitors],
-                  "w_static_min": [f"w_static_min_{k}" for k in monitors],
-                  "M_static_max": [f"M_static_max_{k}" for k in monitors],
-                  "q": [f"q_{j}" for j in modes], "qd": [f"qd_{j}" for j in modes],
-                  "wd": [f"wd_{p}" for p in range(1, len(self.deck_points) + 1)], "kinetic": ["kinetic_energy"],
-                  "mobility": [f"mobility_{i}_{l}" for i in range(1, N + 1) for l in range(1, N + 1)]}
+                  "q": [f"q_{j}" for j in modes], "qd": [f"qd_{j}" for j in modes]}
+        # read at an accepted state only when asked for (impacts): by its snapshot
+        self._on_demand = {"static": [f"w_static_min_{k}" for k in monitors] + [f"M_static_max_{k}" for k in monitors],
+                           "wd": [f"wd_{p}" for p in range(1, len(self.deck_points) + 1)],
+                           "kinetic": ["kinetic_energy"],
+                           "mobility": [f"mobility_{i}_{l}" for i in range(1, N + 1) for l in range(1, N + 1)]}
         self._out_names = [name for names in groups.values() for name in names]
         ends = np.cumsum([0] + [len(names) for names in groups.values()]).tolist()
         self._out_slices = {key: slice(a, b) for key, a, b in zip(groups, ends, ends[1:])}
@@ -206,10 +201,13 @@ class CosimSystem:
     def _bridge_outputs(self) -> dict:
         """The bridge FMU's outputs now, by group (see _read_bridge_layout)."""
         values = self._bridge_fmu.get(self._out_names)
-        out = {key: values[part] for key, part in self._out_slices.items()}
-        out["kinetic"] = float(out["kinetic"][0])
-        out["mobility"] = out["mobility"].reshape(self.fleet.n, self.fleet.n)
-        return out
+        return {key: values[part] for key, part in self._out_slices.items()}
+
+    def _bridge_output_at(self, state, key) -> np.ndarray:
+        """An output group of the bridge FMU at ``state``, read from its snapshot (the FMU is
+        put back there: the next step restores its own start anyway)."""
+        self._bridge_fmu.restore(state.snapshots[0])
+        return self._bridge_fmu.get(self._on_demand[key])
 
     def reconfigure(self, scenario):
         """Simulate ``scenario`` next with the same FMU instances (a parameter sweep).
@@ -280,21 +278,23 @@ class CosimSystem:
         return state.w, state.M
 
     def velocity_profile(self, state):
-        return self.deck_points, state.wd
+        return self.deck_points, self._bridge_output_at(state, "wd")
 
     def static_peaks(self, before, after):
-        return after.w_static_min, after.M_static_max
+        peaks = self._bridge_output_at(after, "static")   # the FMU is mostly still there
+        return peaks[:len(self.monitors)], peaks[len(self.monitors):]
 
     def kinetic_energy(self, state):
         """The bridge's (its FMU's output) plus the wheels' on or over it (J)."""
         on = (state.mode != AHEAD) & (state.mode != GONE)
-        return state.kinetic + 0.5 * np.sum(self.fleet.M1[on] * state.y1d[on] ** 2)
+        return float(self._bridge_output_at(state, "kinetic")[0]) + 0.5 * np.sum(self.fleet.M1[on] * state.y1d[on] ** 2)
 
     def _plastic_impulses(self, state, s):
         """(wheels, impulses) of a plastic impact of wheel s, from the bridge FMU's mobility
         between the wheel points (the striking wheel first, then those in contact)."""
         wheels = np.concatenate([[s], np.flatnonzero(state.mode == CONTACT)])
-        return wheels, plastic_impulses(state.mobility[np.ix_(wheels, wheels)], self.fleet.M1[wheels],
+        mobility = self._bridge_output_at(state, "mobility").reshape(self.fleet.n, self.fleet.n)
+        return wheels, plastic_impulses(mobility[np.ix_(wheels, wheels)], self.fleet.M1[wheels],
                                         state.ud[s] - state.y1d[s])
 
     def plastic_impulse(self, state, s):

@@ -236,8 +236,8 @@ MUTATIONS = (
              "factor", "the vehicle FMU's impulse input doubled on the wheel",
              (VEHICLE, FMU_V, "tests/test_cosim.py::test_plastic_impacts_through_the_fmus_equal_the_monolithic_solver")),
     Mutation("cosim-plastic-no-cross-terms", "master/fmu_system.py",
-             "return wheels, plastic_impulses(state.mobility[np.ix_(wheels, wheels)], self.fleet.M1[wheels],",
-             "return wheels, plastic_impulses(np.diag(np.diag(state.mobility)[wheels]), self.fleet.M1[wheels],",
+             "return wheels, plastic_impulses(mobility[np.ix_(wheels, wheels)], self.fleet.M1[wheels],",
+             "return wheels, plastic_impulses(np.diag(np.diag(mobility)[wheels]), self.fleet.M1[wheels],",
              "coupling", "the plastic impulse through the FMUs ignores the mobility between wheels (only the "
              "diagonal): wrong with two wheels on the deck",
              ("tests/test_cosim.py::test_plastic_impacts_through_the_fmus_equal_the_monolithic_solver",)),

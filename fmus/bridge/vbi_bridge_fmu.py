@@ -128,11 +128,15 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         self._slices = {key: slice(a, b) for (key, _, _), a, b in zip(groups, ends, ends[1:])}
         self._out_names = tuple(name for _, names, _ in groups for name in names)
         self._out = np.zeros(ends[-1])
+        lazy = [self._slices[key] for key, _, _ in static + pairs + per_point]
+        self._lazy = slice(min(s.start for s in lazy), max(s.stop for s in lazy)) if lazy else slice(0, 0)
+        self._pending = None
 
-        def register_outputs(entries):   # (key, position in the group, name, description)
+        def register_outputs(entries, lazy=False):   # (key, position in the group, name, description)
+            read = self._read_lazy if lazy else self._read
             for key, k, name, text in entries:
                 self.register_variable(Real(name, causality=OUTPUT, variability=CONT, initial=EXACT, description=text,
-                                            getter=lambda i=self._slices[key].start + k: float(self._out[i])))
+                                            getter=lambda i=self._slices[key].start + k: read(i)))
 
         def entries(some):
             return [(key, k, name, text) for key, names, texts in some for k, (name, text) in enumerate(zip(names, texts))]
@@ -144,7 +148,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
                             for i in axles for name, u, what in AXLE_PARAMETERS)
         register_outputs(entries(deck))
         self.register_table((name, OUTPUT, DISC, Integer, 0, None, what) for name, what in COUNT_OUTPUTS)
-        register_outputs(entries(static + pairs + per_point))
+        register_outputs(entries(static + pairs + per_point), lazy=True)
         self.register_table((f"{name}_{i}", INPUT, DISC, Real, 0.0, None, f"axle {i}: {what} ({u})")
                             for name, u, what in IMPULSE_INPUTS for i in axles)
         self.register_table([ERROR_ROW])
@@ -226,11 +230,34 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         w, M = bridge.monitor(self._q)
         out[sl["w"]][:n_mon], out[sl["M"]][:n_mon] = w[:n_mon], M[:n_mon]
         out[sl["kinetic_energy"]] = bridge.kinetic_energy(self._qd)
+        bad = np.flatnonzero(~np.isfinite(out))
+        if bad.size:   # e.g. a speed so large that v^2 r'' overflows
+            raise FloatingPointError(f"output {self._out_names[bad[0]]} = {float(out[bad[0]])!r} is not finite")
+        # the static reference, the mobility matrix and the deck points: when first read
+        # (a master iterating a step reads them once, for the step it accepts)
+        self._pending = (x0, v0, a0, h, x)
+
+    def _read(self, i):
+        return float(self._out[i])
+
+    def _read_lazy(self, i):
+        if self._pending is not None:
+            x0, v0, a0, h, x = self._pending
+            self._pending = None
+            try:   # a getter must not raise (pythonfmu: fmi2Fatal): a failure stops the FMU instead
+                self._publish_extras(x0, v0, a0, h, x)
+            except Exception as exc:   # noqa: BLE001
+                self._out[self._lazy] = np.nan
+                self._fail(f"outputs after the step: {type(exc).__name__}: {exc}")
+        return float(self._out[i])
+
+    def _publish_extras(self, x0, v0, a0, h, x):
+        bridge, out, sl, n_mon = self._bridge, self._out, self._slices, len(self._slot_x)
         for name, values in zip(("w_static", "M_static", "w_static_min", "M_static_max"),
                                 self._static.step_response(x0, v0, a0, h, self._W)):
             out[sl[name]][:n_mon] = values
         out[sl["mobility_pairs"]] = bridge.mobility_matrix(x).ravel()
         out[sl["wd"]] = bridge.point_velocity(self._qd)
-        bad = np.flatnonzero(~np.isfinite(out))
-        if bad.size:   # e.g. a speed so large that v^2 r'' overflows
-            raise FloatingPointError(f"output {self._out_names[bad[0]]} = {float(out[bad[0]])!r} is not finite")
+        bad = np.flatnonzero(~np.isfinite(out[self._lazy]))
+        if bad.size:
+            raise FloatingPointError(f"output {self._out_names[self._lazy.start + bad[0]]} is not finite")
