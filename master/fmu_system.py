@@ -286,8 +286,7 @@ class CosimSystem:
 
     def kinetic_energy(self, state):
         """The bridge's (its FMU's output) plus the wheels' on or over it (J)."""
-        on = (state.mode != AHEAD) & (state.mode != GONE)
-        return float(self._bridge_output_at(state, "kinetic")[0]) + 0.5 * np.sum(self.fleet.M1[on] * state.y1d[on] ** 2)
+        return float(self._bridge_output_at(state, "kinetic")[0]) + state.wheel_energy(self.fleet.M1)
 
     def _plastic_impulses(self, state, s):
         """(wheels, impulses) of a plastic impact of wheel s, from the bridge FMU's mobility

@@ -84,9 +84,8 @@ class CoupledSystem:
                                          after.t - t0, self.weight)
 
     def kinetic_energy(self, state: State) -> float:
-        """Bridge plus the wheels on or over it (J); the bodies' velocities never jump."""
-        on = (state.mode != AHEAD) & (state.mode != GONE)
-        return 0.5 * np.sum(self.bridge.modes.mass * state.qd**2) + 0.5 * np.sum(self.fleet.M1[on] * state.y1d[on]**2)
+        """Bridge plus the wheels on or over it (J)."""
+        return self.bridge.kinetic_energy(state.qd) + state.wheel_energy(self.fleet.M1)
 
     def plastic(self, state: State, s: int) -> State:
         """The state just after a perfectly plastic impact of wheel s, the wheel back on the

@@ -68,6 +68,12 @@ class State:
                 changes[name] = arr
         return replace(self, **changes)
 
+    def wheel_energy(self, M1) -> float:
+        """Kinetic energy (J) of the wheels (masses M1, kg) on or over the bridge; the bodies'
+        velocities never jump, so they are left out."""
+        on = (self.mode != AHEAD) & (self.mode != GONE)
+        return 0.5 * np.sum(M1[on] * self.y1d[on]**2)
+
     @property
     def gap(self) -> np.ndarray:
         """Wheel height above the deck, y1 - u (m); 0 for wheels in rigid contact or off the
