@@ -20,16 +20,23 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, String
 from pythonfmu.enums import Fmi2Status
 
 __all__ = ["SlaveSupport", "parse_floats", "finite_inputs", "finite_outputs", "problem", "TIME_RTOL", "MAX_SUBSTEPS",
-           "ERROR_ROW"]
+           "ERROR_ROW", "PLAUSIBLE_FORCE", "PLAUSIBLE_DEFLECTION"]
 
 # attributes of pythonfmu's Fmi2Slave that must not be replaced on restore (the C side
 # holds the log list; ``vars`` holds getters closed over ``self``)
 INFRA_ATTRS = frozenset({"vars", "log_queue", "instance_name", "resources", "visible", "guid", "author",
                          "license", "version", "copyright", "modelName", "description",
                          "default_experiment"})
+# attributes outside the FMU state: messages held for the step just taken (a setFMUstate
+# drops them: that step was a trial) and the kinds already logged (once per instance)
+TRANSIENT_ATTRS = frozenset({"_held", "_warned"})
 _IMMUTABLE = (int, float, complex, str, bytes, bool, type(None), frozenset, tuple)
 TIME_RTOL = 1e-9  # a step must start where the last one ended, to this fraction of the step (or 4 ulps)
 MAX_SUBSTEPS = 10_000   # internal steps per communication step: more would hang the host
+# physical bounds of the exchanged quantities: beyond them the slaves flag and warn (a plain
+# master's diverging exchange otherwise runs on silently)
+PLAUSIBLE_FORCE = 100.0       # |contact force| in axle loads, in contact (the paper's rough cases: up to 5)
+PLAUSIBLE_DEFLECTION = 0.1    # |deck deflection| as a fraction of the longest span
 #: the ``error`` output every slave has (a row of ``SlaveSupport.register_table``)
 ERROR_ROW = ("error", Fmi2Causality.output, Fmi2Variability.discrete, String, "", None,
              "'' or the message that stopped the FMU")
@@ -114,16 +121,34 @@ class SlaveSupport:
         would read garbage arguments, so every '%' is sent as '%%'."""
         super().log(str(msg).replace("%", "%%"), Fmi2Status.ok if status is None else status, category, debug)
 
+    # -- warnings about a step, once a step starts from it ------------------------------
+    def hold_warning(self, kind: str, message: str, still=None):
+        """Log ``message`` at warning level when the next step starts from the step just
+        taken, unless a setFMUstate comes first (a master's trial step is never reported) or
+        ``still()`` is then false (e.g. the master has switched the mode); each ``kind``
+        once per instance (its output flag marks every step)."""
+        if kind not in self.__dict__.setdefault("_warned", set()):
+            self.__dict__.setdefault("_held", []).append((kind, message, still))
+
+    def _release_held(self):
+        held, self._held = self.__dict__.get("_held", []), []
+        warned = self.__dict__.setdefault("_warned", set())
+        for kind, message, still in held:
+            if kind not in warned and (still is None or still()):
+                warned.add(kind)
+                self.log(message, Fmi2Status.warning)
+
     # -- rollback ------------------------------------------------------------------------
     def _get_fmu_state(self):
         return {k: (v if k in self.SHARED_STATE else _copy(v))
-                for k, v in self.__dict__.items() if k not in INFRA_ATTRS}
+                for k, v in self.__dict__.items() if k not in INFRA_ATTRS and k not in TRANSIENT_ATTRS}
 
     def _set_fmu_state(self, state):
-        for k in [k for k in self.__dict__ if k not in INFRA_ATTRS and k not in state]:
+        for k in [k for k in self.__dict__ if k not in INFRA_ATTRS | TRANSIENT_ATTRS and k not in state]:
             delattr(self, k)
         for k, v in state.items():
             setattr(self, k, v if k in self.SHARED_STATE else _copy(v))
+        self._held = []
 
     @staticmethod
     def _fmu_state_to_bytes(state) -> bytes:
@@ -147,6 +172,8 @@ class SlaveSupport:
             self._fail(f"initialisation rejected: {exc}")
 
     def terminate(self):
+        if getattr(self, "_initialized", False):
+            self._release_held()     # the last step: no step follows it
         self._initialized = False
 
     def do_step(self, current_time, step_size):
@@ -177,6 +204,7 @@ class SlaveSupport:
                      self._error_status())
             return False
         try:
+            self._release_held()
             self.advance(self._t, h)
         except Exception as exc:
             self._fail(f"doStep at t = {t!r} failed: {type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}")

@@ -11,7 +11,9 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                         fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
-__all__ = ["Instance", "Snapshot", "StepRefused"]
+__all__ = ["Instance", "Snapshot", "StepRefused", "WARNING"]
+
+WARNING = 1   # fmi2Warning: the status of an FMU's warning message
 
 
 class StepRefused(RuntimeError):

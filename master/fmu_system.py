@@ -28,7 +28,7 @@ from vbi_kernels.common.errors import ParameterError
 
 from .state import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
 from .coupling import make_accelerator
-from .fmi import Instance
+from .fmi import WARNING, Instance
 from .crossing import Crossing
 from .fmu_parameters import bridge_parameters, vehicle_parameters
 from .impact import plastic_impulses
@@ -115,6 +115,7 @@ class CosimSystem:
         paths = ensure_fmus(N, fmu_dir, self.n_modal)
         self._dirs = [extract(str(paths["VbiBridge"])), extract(str(paths["VbiVehicle"]))]
         self._fmus = []
+        self.fmu_warnings = []      # "instance: message", gathered when the FMUs are freed
         try:
             self._bridge_fmu = Instance(str(paths["VbiBridge"]), self._dirs[0], "bridge")
             self._fmus.append(self._bridge_fmu)
@@ -247,6 +248,10 @@ class CosimSystem:
                 inst.close()
             except Exception:   # noqa: BLE001 - closing what can be closed
                 pass
+            # an FMU logs a step's warning once a step starts from it (or at terminate): so
+            # these are about accepted steps only, never a trial one
+            self.fmu_warnings += [f"{inst.name.split('#')[0]}: {text}" for status, text in inst.messages
+                                  if status == WARNING]
         self._fmus = []
         dirs = [str(d) for d in getattr(self, "_dirs", [])]
         # pythonfmu leaves each instance's resources folder on sys.path (docs/pitfalls.md)
@@ -523,4 +528,5 @@ def solve_cosim(scenario, *, scheme="implicit", acceleration="iqn-ils", tol=1e-1
             raise
         result.extra["coupling"] = system.stats.summary()
         result.extra["solver"] = "cosim"
-        return result
+    result.extra["fmu_warnings"] = system.fmu_warnings
+    return result

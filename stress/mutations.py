@@ -198,8 +198,8 @@ MUTATIONS = (
 
     # ---- the bridge kernel ---------------------------------------------------------------
     Mutation("bridge-surface-coriolis-x1", BRIDGE,
-             "udd = (phi.T @ qdd + 2.0 * v * (phi1.T @ qd) + v * v * (phi2.T @ q) + a * (phi1.T @ q)",
-             "udd = (phi.T @ qdd + 1.0 * v * (phi1.T @ qd) + v * v * (phi2.T @ q) + a * (phi1.T @ q)",
+             "phi.T @ qdd + 2.0 * v * (phi1.T @ qd) + v * v * (phi2.T @ q) + a * (phi1.T @ q))",
+             "phi.T @ qdd + 1.0 * v * (phi1.T @ qd) + v * v * (phi2.T @ q) + a * (phi1.T @ q))",
              "factor", "eq. 4: the 2 v w_xt term of the surface acceleration halved",
              (MONO, IMPACT, FMU_B)),
 
@@ -351,6 +351,33 @@ MUTATIONS = (
              "Fa = F0 + (F1 - F0) * ((j - 1) / n)                      # F linear over the step",
              "off-by-one", "with substeps the force at each sub-step start lags one sub-step behind the ramp",
              (MODAL, FMU_B)),
+    Mutation("bridge-compliance-start-forces", BRIDGE,
+             "q, qd, qdd = self.advance(h, rest, rest, rest, x0, v0, a0, np.zeros((N, N)), np.eye(N), substeps)",
+             "q, qd, qdd = self.advance(h, rest, rest, rest, x0, v0, a0, np.eye(N), np.eye(N), substeps)",
+             "coupling", "the interface matrices answer a change of the forces over the whole step, not of "
+             "their end values (ModalBridge.compliance: the bridge FMU's du_dF_i_l)",
+             (MODAL, "tests/test_fmu_bridge.py::test_compliance_outputs_equal_differences_of_the_fmu_with_rollback",
+              "tests/test_cosim.py::test_one_newton_step_on_the_interface_matrices_solves_a_macro_step")),
+    Mutation("bridge-compliance-speed-term", BRIDGE,
+             "return (phi.T @ q, phi.T @ qd + v * (phi1.T @ q),",
+             "return (phi.T @ q, phi.T @ qd,",
+             "sign/term", "the deck's total rate under a moving wheel loses its convective term v w' "
+             "(eq. 3: the surface, and the interface matrices)",
+             (MODAL, FMU_B)),
+    Mutation("vehicle-sensitivity-gravity", "vbi_kernels/vehicle/phases.py",
+             "substeps, tyre, 0.0).p_c",
+             "substeps, tyre, g).p_c",
+             "coupling", "the contact force's sensitivity keeps the weight: dp_c/d(u, u', u'') offset by "
+             "(M1 + M2) g (the vehicle FMU's dp_c_du ...)",
+             ("tests/test_fmu_vehicle.py::test_force_sensitivity_equals_differences_of_the_fmu_with_rollback",
+              "tests/test_cosim.py::test_one_newton_step_on_the_interface_matrices_solves_a_macro_step")),
+    Mutation("fmu-warning-of-trial-steps", "fmus/support.py",
+             "        self._held = []",
+             "        pass",
+             "coupling", "a setFMUstate keeps the warnings held for the step it undoes: a master's trial "
+             "steps are warned of",
+             ("tests/test_fmu_vehicle.py::test_tension_in_rigid_contact_is_flagged_and_warned_once_a_step_starts_from_it",
+              "tests/test_cosim.py::test_cosim_agrees_with_monolithic_at_paper_steps")),
     Mutation("fmu-bridge-inputs-v-a-swapped", "fmus/bridge/vbi_bridge_fmu.py",
              'self._input_names = tuple(f"{q}_{i}" for q in ("x", "v", "a", "F") for i in range(1, self.n_axles + 1))',
              'self._input_names = tuple(f"{q}_{i}" for q in ("x", "a", "v", "F") for i in range(1, self.n_axles + 1))',

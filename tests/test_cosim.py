@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from master.state import CONTACT, FLIGHT
+from master.state import CONTACT, FLIGHT, TYRE
 from master.fmu_system import CosimSystem, CouplingError, solve_cosim
 from master.impact import ImpactSettings
 from master.solver import SolverError, solve
@@ -64,6 +64,23 @@ def test_cosim_agrees_with_monolithic_at_paper_steps(rough, alpha, recontact):
     same_pulses(mono, co)
     c = co.extra["coupling"]
     assert c["iterations_max"] <= 5 and c["residual_max"] <= 1e-10
+    # every separation was located by trial steps ending in tension, rolled back: the FMUs
+    # said nothing of them (test_trial_steps_are_not_warned_of_but_accepted_ones_are)
+    assert co.extra["fmu_warnings"] == []
+
+
+def test_trial_steps_are_not_warned_of_but_accepted_ones_are():
+    """The vehicle FMU warns of rigid contact in tension once a step starts from it still in
+    contact (fmus/support.py, hold_warning).  Our master locates a separation with trial
+    steps that end in tension and rolls them back: no warning (above).  With --recontact
+    ignore it keeps the wheel on the deck through the tension on purpose: the accepted steps
+    are warned of, once per instance, and the run hands the message on."""
+    sc = paper_scenario(0.64, rough=True, recontact="ignore")
+    co = solve_cosim(sc)
+    assert co.min_contact_force_ratio < 0
+    assert len(co.extra["fmu_warnings"]) == 1
+    assert co.extra["fmu_warnings"][0].startswith("vehicle0: t = ")
+    assert "rigid contact carries tension, p_c = -" in co.extra["fmu_warnings"][0]
 
 
 @pytest.mark.parametrize("alpha", [0.52, 0.58, 0.6, 0.61, 0.62, 0.63, 0.65, 0.66, 0.68, 0.7, 0.72, 0.74, 0.75])
@@ -330,6 +347,7 @@ def test_plastic_impacts_through_the_fmus_equal_the_monolithic_solver(convoy):
     sc = _convoy(sc, "plastic") if convoy else sc
     mono, co = solve(sc), solve_cosim(sc)
     assert len(mono.impacts) > 0 and len(co.impacts) == len(mono.impacts)
+    assert co.extra["fmu_warnings"] == []
     assert co.Dd == pytest.approx(mono.Dd, rel=1e-6) and co.Dm == pytest.approx(mono.Dm, rel=1e-6)
     same_events(mono, co, 1e-6)
     for a, b in zip(mono.impacts, co.impacts):
@@ -343,3 +361,40 @@ def test_plastic_impacts_through_the_fmus_equal_the_monolithic_solver(convoy):
             others = [s for s in range(len(sc.vehicles)) if s != imp["vehicle"]]
             shared += any(mono.mode[s, k] == CONTACT for s in others)
         assert shared > 0
+
+
+@pytest.mark.parametrize("contact", ["rigid", "linear tyre"])
+def test_one_newton_step_on_the_interface_matrices_solves_a_macro_step(contact):
+    """The interface matrices of the contract (the bridge's du_dF_i_l, dud_dF_i_l,
+    dudd_dF_i_l and the vehicles' dp_c_du, dp_c_dud, dp_c_dudd: docs/interface.md) make the
+    residual's Jacobian exact where the step is affine, rigid contact or a linear tyre:
+    from a first pass with a guess 10% off, one Newton step gives forces whose pass has a
+    residual at rounding (1e-11 of the axle load), three wheels on the deck at once."""
+    sc = _convoy(paper_scenario(0.5, rough=False, recontact="impact"), "impact")
+    if contact != "rigid":
+        sc = sc.with_(contact="compliant", tyre=Tyre("linear", 4e8, 2e4))   # loaded all along here
+    with CosimSystem(sc) as system:
+        h, tol = sc.crossing_time / sc.steps, 1e-12
+        state = system.enter_and_leave(system.initial_state(), tol)
+        arrivals = np.sort(system.kinematic_times())
+        while not np.isin(state.mode, (CONTACT, TYRE)).all():   # until all three are on the deck
+            later = arrivals[arrivals > state.t + tol]
+            state = system.advance(state, min(h, later[0] - state.t) if len(later) else h)
+            state = system.enter_and_leave(state, tol)
+        state = system.advance(state, h)
+        step = system._plan(state, h)
+        N, idx = len(sc.vehicles), range(1, len(sc.vehicles) + 1)
+        assert len(step.unknown) == N
+        F = system._first_guess(step) * 1.1
+        _, pc = system._pass(step, F)
+        bridge, vehicles = system._bridge_fmu, system._vehicle_fmus
+        C = [bridge.get([f"{q}_dF_{i}_{l}" for i in idx for l in idx]).reshape(N, N) for q in ("du", "dud", "dudd")]
+        S = np.array([v.get(["dp_c_du", "dp_c_dud", "dp_c_dudd"]) for v in vehicles])      # (N, 3)
+        assert (np.abs(C[0] - np.diag(np.diag(C[0]))) > 0).any()                         # cross terms
+        jacobian = sum(S[:, k, None] * C[k] for k in range(3)) - np.eye(N)
+        F_new = F - np.linalg.solve(jacobian, pc - F)
+        _, pc_new = system._pass(step, F_new, rollback=True)
+        weight = float(system.weight.max())
+        assert (pc_new > 0).all()                                   # every wheel loaded: affine
+        assert np.abs(pc - F).max() / weight > 1e-2                # the guess was far off ...
+        assert np.abs(pc_new - F_new).max() / weight < 1e-11       # ... one Newton step: rounding

@@ -196,8 +196,9 @@ def test_validation_and_model_description(built):
         outputs |= {f"{n}_{j}" for j in range(1, 51) for n in ("q", "qd")}
         outputs |= {"length", "r_entry", "kinetic_energy", "monitor_count", "mode_count"}
         outputs |= {f"{n}_{k}" for k in range(1, 9) for n in ("w_static", "M_static", "w_static_min", "M_static_max")}
-        outputs |= {f"mobility_{i}_{l}" for i in range(1, axles + 1) for l in range(1, axles + 1)}
-        outputs |= {f"{n}_{p}" for p in range(1, 202) for n in ("point_x", "wd")}
+        outputs |= {f"{n}_{i}_{l}" for i in range(1, axles + 1) for l in range(1, axles + 1)
+                    for n in ("mobility", "du_dF", "dud_dF", "dudd_dF")}
+        outputs |= {f"{n}_{p}" for p in range(1, 202) for n in ("point_x", "wd")} | {"implausible"}
         params = {"spans", "EI", "rhoA", "left_end", "right_end", "n_modes", "damping", "roughness",
                   "rough_depth", "rough_wavelength", "rough_class", "rough_seed", "rough_n_min",
                   "rough_n_max", "rough_n_waves", "rough_profile", "rough_smoothing", "integrator",
@@ -221,7 +222,8 @@ def test_validation_and_model_description(built):
         assert by_vr[first_new - 1] == "qd_50" and by_vr[-1] == "error"
         assert by_vr[first_new:first_new + axles + 5] == ([f"W_{i}" for i in range(1, axles + 1)] + [
             "length", "r_entry", "kinetic_energy", "monitor_count", "mode_count"])
-        assert by_vr[-axles - 3:-1] == ["wd_200", "wd_201"] + impulses     # the impulses after every output
+        # the impulses after every output but the flag
+        assert by_vr[-axles - 4:-1] == ["wd_200", "wd_201"] + impulses + ["implausible"]
         first_out = by_vr.index("u_1")
         assert by_vr[first_out:first_out + 4 * axles] == [f"{n}_{i}" for i in range(1, axles + 1)
                                                           for n in ("u", "ud", "udd", "mobility")]
@@ -931,3 +933,43 @@ def test_a_non_finite_impulse_is_refused_naming_the_input(make, value):
     with pytest.raises(FMICallException) as info:
         c.init(**PAPER, x_1=2.0, J_3=value)
     assert info.value.function == "fmi2ExitInitializationMode" and f"input 'J_3' = {value!r}" in c.get("error")
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_compliance_outputs_equal_differences_of_the_fmu_with_rollback(make, substeps):
+    """The interface matrices du_dF_i_l, dud_dF_i_l, dudd_dF_i_l against the FMU itself: step,
+    read them, roll back (setFMUstate), step again with F_l changed, difference.  The step
+    is affine in the end forces, so the columns agree to rounding (1e-7 of the largest
+    entry at a change of 1e4 N).  Two axles on the deck (cross terms), the third ahead: its
+    row and column are 0.  0 before the first step."""
+    x, v = np.array([8.0, 30.0, -4.0]), np.array([25.0, 30.0, 25.0])
+    F = np.array([1.2e5, 2.0e5, 1.6e5])
+    init = dict(THREE_SPANS, roughness="harmonic", substeps=substeps,
+                **{f"{q}_{i}": float(arr[i - 1]) for q, arr in (("x", x), ("v", v), ("a", 0 * x), ("F", F))
+                   for i in (1, 2, 3)})
+    b = make(3).init(**init)
+    names = [f"d{q}_dF_{i}_{l}" for q in ("u", "ud", "udd") for i in (1, 2, 3) for l in (1, 2, 3)]
+    assert not any(b.get(*names))
+    h = 2e-3
+    b.set(F_1=1.3e5)
+    b.step(0.0, h)                                     # a step with motion in it
+    start = b.fmu.getFMUstate()
+    t, F1 = h, np.array([1.25e5, 2.1e5, 1.6e5])
+    inputs = {f"{q}_{i}": float(arr[i - 1]) for q, arr in (("x", x + v * t), ("v", v), ("F", F1)) for i in (1, 2, 3)}
+    surface = [f"{q}_{i}" for q in ("u", "ud", "udd") for i in (1, 2, 3)]
+    b.set(**inputs)
+    b.step(t, h)
+    C = np.array(b.get(*names)).reshape(3, 3, 3)
+    base = np.array(b.get(*surface)).reshape(3, 3)
+    dF = 1.0e4
+    for l in range(3):
+        b.fmu.setFMUstate(start)
+        b.set(**{**inputs, f"F_{l + 1}": float(F1[l] + dF)})
+        b.step(t, h)
+        column = (np.array(b.get(*surface)).reshape(3, 3) - base) / dF
+        for k in range(3):
+            np.testing.assert_allclose(column[k], C[k][:, l], rtol=0, atol=1e-7 * np.abs(C[k]).max())
+    assert not C[:, 2, :].any() and not C[:, :, 2].any()
+    assert (np.diag(C[0])[:2] < 0).all()         # an upward force on a wheel pushes the deck under it down
+    np.testing.assert_allclose(C[0][0, 1], C[0][1, 0], rtol=2e-2)   # about reciprocal (Phi at tau, at the end)
+    b.fmu.freeFMUstate(start)

@@ -112,8 +112,9 @@ def fmus(tmp_path_factory):
 
 
 # -- 1. libcosim ------------------------------------------------------------------------
-def libcosim_crossing(fmus, steps):
-    """The paper crossing under libcosim's fixed-step master; histories after each step."""
+def libcosim_crossing(fmus, steps, **overrides):
+    """The paper crossing under libcosim's fixed-step master; histories after each step.
+    ``overrides``: {"bridge": {...}, "vehicle": {...}} start values replacing the scenario's."""
     pytest.importorskip("libcosimpy", reason="libcosimpy is not installed: pip install -e '.[test]'")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -123,6 +124,8 @@ def libcosim_crossing(fmus, steps):
     log_output_level(CosimLogLevel.WARNING)
     sc = scenario(steps)
     params = dict(zip(("bridge", "vehicle"), fmu_parameters(sc)))
+    for name, values in overrides.items():
+        params[name].update(values)
     ex = CosimExecution.from_step_size(step_size=step_ns(sc, steps))
     index, refs = {}, {}
     for name, fmu in (("bridge", fmus["VbiBridge"]), ("vehicle", fmus["VbiVehicle"])):
@@ -143,9 +146,11 @@ def libcosim_crossing(fmus, steps):
         rows.append([v for name, names in RECORDED.items()
                      for v in last.last_real_values(index[name], [refs[name][n] for n in names])])
     errors = [last.last_string_values(index[name], [refs[name]["error"]])[0].decode() for name in index]
+    flags = {f"{name}.{flag}": last.last_integer_values(index[name], [refs[name][flag]])[0]
+             for name, flag in (("vehicle", "tension"), ("vehicle", "implausible"), ("bridge", "implausible"))}
     del ex
     out = dict(zip([n for names in RECORDED.values() for n in names], np.array(rows).T))
-    return dict(out, t=np.array(t), errors=errors, h=step_ns(sc, steps) / NS)
+    return dict(out, t=np.array(t), errors=errors, h=step_ns(sc, steps) / NS, flags=flags)
 
 
 @pytest.fixture(scope="module")
@@ -183,6 +188,28 @@ def test_libcosim_runs_the_paper_crossing(crossing):
     weight = (sc.vehicles[0].M1 + sc.vehicles[0].M2) * sc.g
     assert 0.5 * weight < cosim["p_c"].min() < weight < cosim["p_c"].max() < 1.5 * weight   # it stays on
     assert mono.Dd > 1.4 and not mono.separations
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")   # numpy, in the diverging slaves
+def test_libcosim_diverging_on_rigid_contact_is_warned_naming_what_left_its_bounds(fmus, capfd):
+    """Rigid contact with M1 = 50 t under libcosim's Jacobi exchange: the added-mass
+    instability takes D_d to ~1e17 (measured), which once went by without a word.  Now the
+    FMUs flag it and log warnings naming the quantity, its value and its bound: tension in
+    rigid contact, |p_c| beyond 100 axle loads, a deflection beyond a tenth of the span;
+    each once.  libcosim prints FMU messages on standard output."""
+    sc = scenario(200)
+    weight = (5.0e4 + sc.vehicles[0].M2) * sc.g
+    cosim = libcosim_crossing(fmus, 200, vehicle=dict(contact="rigid", M1=5.0e4),
+                              bridge=dict(F_1=weight))
+    assert np.abs(cosim["w_1"]).max() > 1e3                    # diverged, as before
+    assert cosim["errors"] == ["", ""]                          # finite: no error, but ...
+    assert cosim["flags"] == {"vehicle.tension": 1, "vehicle.implausible": 1, "bridge.implausible": 1}
+    logged = capfd.readouterr().out
+    warnings = [line for line in logged.splitlines() if "status=warning" in line]
+    assert len(warnings) == 3, logged
+    for words in ("rigid contact carries tension, p_c = -", "axle loads (M1 + M2) g = 1471500 N, beyond 100",
+                  "beyond 0.1 of the longest span (2.5 m)"):
+        assert sum(words in line for line in warnings) == 1, (words, warnings)
 
 
 def test_libcosim_agrees_with_monolithic_at_the_fine_step(crossing):

@@ -146,7 +146,10 @@ def test_fmpy_validation_and_capabilities(fmu_path):
     J = variables["J"]
     assert J.type == "Real" and J.variability == "discrete" and float(J.start) == 0.0 and "[N.s]" in J.description
     by_vr = [v.name for v in sorted(md.modelVariables, key=lambda v: v.valueReference)]
-    assert by_vr[-3:] == ["in_contact", "J", "error"]              # appended: the others keep theirs
+    assert by_vr[-9:] == ["in_contact", "J", "tension", "implausible", "dp_c_du", "dp_c_dud", "dp_c_dudd", "dp_c_dP",
+                          "error"]                                # appended: the others keep theirs
+    assert all(variables[n].type == "Integer" and variables[n].causality == "output"
+               for n in ("tension", "implausible"))
     assert {v.name for v in md.modelVariables if v.causality == "parameter"} == {
         "M1", "M2", "k", "c", "g", "offset", "v0", "a0", "x0", "contact", "tyre_law", "tyre_k", "tyre_c",
         "tyre_exponent", "integrator", "theta", "substeps"}
@@ -663,3 +666,91 @@ def test_a_non_finite_impulse_is_refused_naming_the_input(make, unpacked, value)
         assert info.value.status == 3 and f"input 'J' = {value!r}" in init.error()
     finally:
         init.close()
+
+
+SENSITIVITY = ("dp_c_du", "dp_c_dud", "dp_c_dudd", "dp_c_dP")
+
+
+@pytest.mark.parametrize("contact, mode, tol", [("rigid", 1, 1e-9), ("rigid", 2, 0), ("rigid", 3, 1e-9),
+                                                ("compliant", 1, 1e-7), ("hertz", 1, 1e-6)])
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_force_sensitivity_equals_differences_of_the_fmu_with_rollback(make, contact, mode, tol, substeps):
+    """dp_c/d(u, ud, udd, P) over the last step against the FMU itself: step, read them,
+    roll back (setFMUstate), step again with one end input changed, difference.  Rigid
+    contact, flight and impact are affine in the inputs (exact: 1e-9 relative to the
+    largest entry, the difference's rounding), the linear tyre too where loaded (its
+    central differences: 1e-7); Hertz is not affine (central differences of another step:
+    1e-6).  0 before the first step."""
+    params = dict(PARAMS, substeps=substeps, contact="rigid" if contact == "rigid" else "compliant")
+    if contact != "rigid":
+        params.update(tyre_law="linear" if contact == "compliant" else "hertz", tyre_k=2.45e9, tyre_c=2e4)
+        if contact == "hertz":
+            params["tyre_k"] = 1.2e6 / (5e-4) ** 1.5
+    fmu = make(params, u=0.0, ud=4e-2, udd=0.0)
+    assert list(fmu.get(*SENSITIVITY)) == [0.0] * 4
+    h = 1e-3
+    run(fmu, 0.0, 5, h, mode=mode)
+    state, t0 = fmu.fmu.getFMUstate(), fmu.t
+    end = dict(zip(("u", "ud", "udd"), surface(t0 + h)), P=2.0e5, mode=mode)
+    fmu.step(h, **end)
+    S = fmu.get(*SENSITIVITY)
+    deltas = dict(u=1e-7, ud=1e-4, udd=1e-2, P=10.0)
+    for k, name in enumerate(("u", "ud", "udd", "P")):
+        forces = []
+        for sign in (1, -1):
+            fmu.fmu.setFMUstate(state)
+            fmu.t = t0
+            fmu.step(h, **{**end, name: end[name] + sign * deltas[name]})
+            forces.append(fmu.get("p_c")[0])
+        slope = (forces[0] - forces[1]) / (2 * deltas[name])
+        assert slope == pytest.approx(S[k], rel=0, abs=tol * np.abs(S).max() + 1e-9)
+    assert (S != 0).any() == (mode != 2)
+    if mode == 1:
+        assert S[0] > 0 and S[1] > 0      # a deck moving up presses on the wheel
+    fmu.fmu.freeFMUstate(state)
+    assert fmu.errors() == []
+
+
+def _warnings(fmu):
+    return [m for s, m in fmu.records if s == 1]
+
+
+def test_tension_in_rigid_contact_is_flagged_and_warned_once_a_step_starts_from_it(make):
+    """p_c < 0 in mode 1: the output 'tension' is 1 at once; the warning (naming p_c, the
+    time and what to do) is logged only when the next step starts from that step still in
+    contact: not after a rollback (a trial step), not once the master has switched to
+    flight; once per instance."""
+    h = 1e-3
+    fmu = make(PARAMS, u=0.0, ud=0.0, udd=0.0)
+    state = fmu.fmu.getFMUstate()
+    fmu.step(h, u=-1e-4, ud=-0.1, udd=-100.0, mode=1)          # the deck drops away under the wheel
+    assert fmu.get("p_c")[0] < 0 and fmu.fmu.getInteger([fmu.vr["tension"]]) == [1]
+    fmu.fmu.setFMUstate(state)                                  # a trial: rolled back
+    fmu.t = 0.0
+    fmu.step(h, u=-1e-4, ud=-0.1, udd=-100.0, mode=1)
+    fmu.step(h, u=-1e-4, ud=0.0, udd=0.0, mode=2)               # switched to flight: no word
+    assert _warnings(fmu) == [] and fmu.fmu.getInteger([fmu.vr["tension"]]) == [0]
+    fmu.fmu.setFMUstate(state)
+    fmu.t = 0.0
+    for _ in range(3):                                          # kept in contact: warned, once
+        fmu.step(h, u=-1e-4, ud=-0.1, udd=-100.0, mode=1)
+    warned = _warnings(fmu)
+    assert len(warned) == 1 and "t = 0.001 s: rigid contact carries tension, p_c = -" in warned[0]
+    assert "mode 2" in warned[0] and "'tension'" in warned[0]
+    fmu.fmu.freeFMUstate(state)
+
+
+def test_a_contact_force_beyond_a_hundred_axle_loads_is_flagged_and_warned(make):
+    """In contact (rigid here) only: in impact p_c is the master's pulse P, which may reach
+    1000 axle loads (measured at alpha = 0.85, rough, with impact matching)."""
+    h = 1e-3
+    fmu = make(PARAMS, u=0.0, ud=0.0, udd=0.0)
+    fmu.step(h, u=0.0, ud=0.0, udd=0.0, mode=3, P=1e3 * 1226250.0)     # a hard impact pulse: plausible
+    fmu.step(h, u=0.0, ud=0.0, udd=2e3, mode=1)                 # p_c ~ M1 udd = 40 axle loads: plausible
+    assert fmu.fmu.getInteger([fmu.vr["implausible"]]) == [0]
+    fmu.step(h, u=0.0, ud=0.0, udd=2e4, mode=1)                 # ~400: not
+    assert fmu.fmu.getInteger([fmu.vr["implausible"]]) == [1] and _warnings(fmu) == []
+    fmu.close()                                                 # the last step: logged at terminate
+    fmu.close = lambda: None
+    warned = _warnings(fmu)
+    assert len(warned) == 1 and "|p_c| = " in warned[0] and "axle loads (M1 + M2) g = 1226250 N, beyond 100" in warned[0]

@@ -185,3 +185,36 @@ def test_impulse_jumps_the_modal_velocities_by_minus_phi_J_over_m(bridge):
     for k in range(3):
         np.testing.assert_allclose(batch[:, k], bridge.impulse(qd, x, Js[:, k]), rtol=1e-14, atol=0)
     np.testing.assert_array_equal(bridge.impulse(np.stack([qd, qd], 1), x, J), np.stack([got, got], 1))
+
+
+@pytest.mark.parametrize("substeps", [1, 4])
+def test_compliance_is_the_response_of_the_step_to_its_end_forces(bridge, substeps):
+    """ModalBridge.compliance against differences of the full step (advance, then
+    under_wheels with roughness): the step is affine in the end forces F1, so a unit change
+    of F1_l moves u_i, u'_i, u''_i by column l, to rounding, whatever the state, the start
+    forces and the step.  A wheel that enters during the step loads only its later
+    sub-steps; one beyond the far end at the step's end has a zero row; one ahead of the
+    deck all along a zero column."""
+    q, qd, qdd = moving_state(bridge, seed=3)
+    h = 4e-3
+    x0, v0, a0 = np.array([5.0, L - 0.03, -0.03, -9.0]), np.array([20.0, 25.0, 20.0, 20.0]), np.zeros(4)
+    F0, F1 = np.array([1.0e5, 2.0e5, 1.5e5, 1.2e5]), np.array([1.4e5, 1.7e5, 1.9e5, 1.2e5])
+    C = bridge.compliance(h, x0, v0, a0, substeps)
+    assert C.shape == (3, 4, 4)
+    x1, v1 = travel(x0, v0, a0, h), v0 + a0 * h
+
+    def ends(F):
+        return bridge.under_wheels(*bridge.advance(h, q, qd, qdd, x0, v0, a0, F0, F, substeps), x1, v1, a0)[:3]
+
+    base, dF = ends(F1), 1.0e4
+    for l in range(4):
+        shifted = ends(F1 + dF * np.eye(4)[l])
+        for k in range(3):
+            scale = np.abs(C[k]).max()
+            np.testing.assert_allclose((shifted[k] - base[k]) / dF, C[k][:, l], rtol=0,
+                                       atol=1e-6 * scale + 1e-12 * np.abs(base[k]).max() / dF)
+    # the leaving wheel: a zero row (off at the end); its column nonzero only if a sub-step's
+    # middle found it on the deck (4 sub-steps: the first one), the one ahead: zero column and row
+    assert not C[:, 1, :].any() and C[:, :, 1].any() == (substeps > 1)
+    assert not C[:, :, 3].any() and not C[:, 3, :].any()
+    assert (C[0][[0, 0, 2], [0, 2, 2]] != 0).all()   # on the deck, and the entering wheel loaded it

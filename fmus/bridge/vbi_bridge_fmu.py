@@ -1,7 +1,7 @@
 """VbiBridge: the modal bridge (vbi_kernels.bridge.modal.ModalBridge) as an FMI 2.0 co-simulation slave:
 a declarative variable table, parameter parsing and calls into the kernels (``setup``:
 ``ModalBridge.at_rest``; ``advance``: ``ModalBridge.impulse`` and ``ModalBridge.advance``;
-outputs: ``under_wheels``, ``monitor``, ``mobility_matrix``, ``kinetic_energy``,
+outputs: ``under_wheels``, ``monitor``, ``mobility_matrix``, ``compliance``, ``kinetic_energy``,
 ``point_velocity`` and ``StaticReference.step_response``).  Equations, variables, input
 timing and the error contract: README.md here; what a master may rely on: docs/interface.md.
 
@@ -22,7 +22,7 @@ from vbi_kernels.bridge.roughness import FMU_KINDS, FMU_PARAMETERS, ROUGHNESS_KI
 from vbi_kernels.bridge.static import StaticReference
 from vbi_kernels.common.errors import ParameterError, check_nonnegative, check_whole
 from vbi_kernels.common.steppers import make_stepper
-from fmus.support import ERROR_ROW, MAX_SUBSTEPS, SlaveSupport, finite_inputs, parse_floats
+from fmus.support import ERROR_ROW, MAX_SUBSTEPS, PLAUSIBLE_DEFLECTION, SlaveSupport, finite_inputs, parse_floats
 
 PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causality.output
 FIXED, CONT, DISC, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete, Fmi2Initial.exact
@@ -67,12 +67,18 @@ STATIC_OUTPUTS = (("w_static", "m", "static deflection (up) under the loads W at
                   ("w_static_min", "m", "lowest static deflection over the step (step end and monitor crossings)"),
                   ("M_static_max", "N m", "largest static moment over the step (step end and monitor crossings)"))
 PAIR_OUTPUTS = (("mobility", "1/kg", "impulse mobility sum_j Phi_j(x_i) Phi_j(x_l) / m_j between the points "
-                                     "under the axles; 0 if either is off the bridge"),)
+                                     "under the axles; 0 if either is off the bridge"),
+                *((f"d{name}_dF", f"{unit}/N", f"d{name}_i/dF_l over the last step: the end-of-step {name} under "
+                                               f"axle i per unit end-of-step force F_l (exact: the step is affine in "
+                                               f"F); 0 before the first step") for name, unit in
+                  (("u", "m"), ("ud", "m/s"), ("udd", "m/s2"))))
 POINT_OUTPUTS = (("point_x", "m", "position (p - 1) L / (P - 1) on the deck"),
                  ("wd", "m/s", "deck velocity dw/dt at point_x"))
 # discrete Real inputs per axle, appended after every output group (before ``error``)
 IMPULSE_INPUTS = (("J", "N s", "impulse of the deck on the wheel, upward on the wheel (downward on the deck), "
                                "applied at the start of every step while nonzero (set it back to 0)"),)
+FLAG_OUTPUTS = (("implausible", f"1 if at the end of the step a deflection (monitors, under the axles) exceeded "
+                                 f"{PLAUSIBLE_DEFLECTION:g} of the longest span: the coupling has probably diverged"),)
 # kernel ParameterError.field -> the FMU parameter a user has to change (roughness: fmu_roughness)
 _FIELD_TO_PARAMETER = {"left": "left_end", "right": "right_end", "ends": "left_end/right_end", "n": "n_modes",
                        "monitors": "monitor_positions"}
@@ -151,6 +157,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         register_outputs(entries(static + pairs + per_point), lazy=True)
         self.register_table((f"{name}_{i}", INPUT, DISC, Real, 0.0, None, f"axle {i}: {what} ({u})")
                             for name, u, what in IMPULSE_INPUTS for i in axles)
+        self.register_table((name, OUTPUT, DISC, Integer, 0, None, what) for name, what in FLAG_OUTPUTS)
         self.register_table([ERROR_ROW])
 
     # -- SlaveSupport hooks ------------------------------------------------------------
@@ -180,6 +187,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
             raise FloatingPointError("the modal state is no longer finite")
         self._q, self._qd, self._qdd, self._F_prev = q, qd, qdd, F1
         self._publish(x0, v0, a0, h)
+        self._check_plausible(t + h)
 
     # -- helpers -------------------------------------------------------------------------
     def _build(self):
@@ -237,6 +245,20 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         # (a master iterating a step reads them once, for the step it accepts)
         self._pending = (x0, v0, a0, h, x)
 
+    def _check_plausible(self, t):
+        """Flag (and warn of, once the next step starts from this one) a deflection beyond
+        PLAUSIBLE_DEFLECTION of the longest span (the forces: the vehicle FMU's check)."""
+        out, sl, n_mon = self._out, self._slices, len(self._slot_x)
+        limit = PLAUSIBLE_DEFLECTION * max(self._bridge.modes.beam.spans)
+        deflections = [(f"w_{k + 1}", out[sl["w"]][k]) for k in range(n_mon)] + \
+                      [(f"u_{i + 1}", out[sl["u"]][i]) for i in range(self.n_axles)]
+        name, worst = max(deflections, key=lambda item: abs(item[1]))
+        self.implausible = int(abs(worst) > limit)
+        if abs(worst) > limit:
+            self.hold_warning("deflection", f"t = {t:.9g} s: {name} = {worst:.6g} m, beyond {PLAUSIBLE_DEFLECTION:g} "
+                              f"of the longest span ({limit:.6g} m): the coupling has probably diverged; the output "
+                              "'implausible' flags every such step (this is logged once)")
+
     def _read(self, i):
         return float(self._out[i])
 
@@ -257,6 +279,9 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
                                 self._static.step_response(x0, v0, a0, h, self._W)):
             out[sl[name]][:n_mon] = values
         out[sl["mobility_pairs"]] = bridge.mobility_matrix(x).ravel()
+        if h > 0.0:   # at initialisation no step has been taken: 0
+            for name, block in zip(("du_dF", "dud_dF", "dudd_dF"), bridge.compliance(h, x0, v0, a0, self._substeps)):
+                out[sl[f"{name}_pairs"]] = block.ravel()
         out[sl["wd"]] = bridge.point_velocity(self._qd)
         bad = np.flatnonzero(~np.isfinite(out[self._lazy]))
         if bad.size:

@@ -1,7 +1,8 @@
 """VbiVehicle: the 2-DOF vehicle of Cheng et al. (1999) as an FMI 2.0 co-simulation slave.
 
 A declarative variable table, the parameter checks and calls into ``vbi_kernels.vehicle.phases``
-(the phase steps, the substeps, the linear input ramp, the impulse); no numerics here.  Inputs
+(the phase steps, the substeps, the linear input ramp, the impulse, the force sensitivity); no
+numerics here.  Inputs
 are the values at the END of the step (the impulse J: at its start); with ``contact = rigid``
 the master sets ``mode`` (1 contact, 2 flight, 3 impact), with ``compliant`` the tyre decides.
 See fmus/vehicle/README.md.
@@ -13,7 +14,7 @@ import functools
 import math
 
 import numpy as np
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
 
 from vbi_kernels.common.errors import check_finite, check_nonnegative, check_positive, check_whole
@@ -21,11 +22,13 @@ from vbi_kernels.common.steppers import make_stepper
 from vbi_kernels.vehicle.kinematics import SpeedLaw
 from vbi_kernels.vehicle.model import Fleet, Vehicle
 from vbi_kernels.vehicle.phases import (COMPLIANT, CONTACT, CONTACT_MODELS, FIELDS, FLIGHT, IMPACT, Inputs, WheelState,
-                                        communication_step, impulse, initial_state, wheel_outputs)
+                                        communication_step, force_sensitivity, impulse, initial_state, wheel_outputs)
 from vbi_kernels.vehicle.tyre import Tyre
-from fmus.support import ERROR_ROW, MAX_SUBSTEPS, SlaveSupport, finite_inputs, finite_outputs, problem
+from fmus.support import (ERROR_ROW, MAX_SUBSTEPS, PLAUSIBLE_FORCE, SlaveSupport, finite_inputs, finite_outputs,
+                          problem)
 
 PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causality.output
+EXACT = Fmi2Initial.exact
 FIXED, CONT, DISC = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete
 
 INPUTS = ("u", "ud", "udd", "P")
@@ -71,8 +74,16 @@ VARIABLES = (
     ("in_contact", OUTPUT, DISC, Integer, 1, None, "1 if the deck carries the wheel at the end of the step"),
     ("J", INPUT, DISC, Real, 0.0, "N.s",
      "impulse on the wheel, upward, at the start of every step while nonzero: y1d += J/M1 (set it back to 0)"),
-    ERROR_ROW,
+    ("tension", OUTPUT, DISC, Integer, 0, None,
+     "1 if rigid contact (mode 1) ended the step with p_c < 0: the wheel should be in flight"),
+    ("implausible", OUTPUT, DISC, Integer, 0, None,
+     f"1 if in contact (rigid or tyre) |p_c| exceeded {PLAUSIBLE_FORCE:g} axle loads (M1 + M2) g at the end of "
+     "the step: the coupling has probably diverged"),
 )
+# the contact force's sensitivity to the end-of-step inputs over the last step (0 before
+# the first): computed when first read after a step
+SENSITIVITIES = (("dp_c_du", "N/m", "u"), ("dp_c_dud", "N.s/m", "ud"), ("dp_c_dudd", "N.s2/m", "udd"),
+                 ("dp_c_dP", "1", "P"))
 
 
 class VbiVehicle(SlaveSupport, Fmi2Slave):
@@ -88,6 +99,14 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         super().__init__(**kwargs)
         self._t = 0.0
         self.register_table(VARIABLES)
+        self._last_step, self._sensitivity = None, np.zeros(len(SENSITIVITIES))
+        for k, (name, unit, wrt) in enumerate(SENSITIVITIES):
+            self.register_variable(Real(name, causality=OUTPUT, variability=CONT, initial=EXACT,
+                                        getter=lambda k=k: self._read_sensitivity(k),
+                                        description=f"dp_c/d{wrt}: the end-of-step contact force per unit "
+                                                    f"end-of-step {wrt} over the last step; 0 before the first "
+                                                    f"(exact in modes 1-3; central differences on the tyre) [{unit}]"))
+        self.register_table([ERROR_ROW])
 
     # -- initialisation: check the parameters, static equilibrium on the surface ------------
     def setup(self):
@@ -128,7 +147,9 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         state = impulse(WheelState.one(*(getattr(self, name) for name in FIELDS)), self._fleet, J)
         self._publish(communication_step(self._stepper, h, self._fleet, self._phase, state, self._inputs, end,
                                          self.substeps, self._tyre, self.g), t + h, end.u)
+        self._last_step = (self._phase, state, self._inputs, end, h)
         self._inputs = end
+        self._check_plausible(t + h)
 
     # -- pieces ------------------------------------------------------------------------------
     def _checked_mode(self) -> int:
@@ -136,6 +157,39 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or mode not in (CONTACT, FLIGHT, IMPACT):
             raise ValueError(f"input 'mode' = {mode!r}: must be 1 (contact), 2 (flight) or 3 (impact)")
         return int(mode)
+
+    def _read_sensitivity(self, k):
+        if self._last_step is not None:
+            phase, state, start, end, h = self._last_step
+            self._last_step = None
+            try:   # a getter must not raise (pythonfmu: fmi2Fatal): a failure stops the FMU instead
+                self._sensitivity = force_sensitivity(self._stepper, h, self._fleet, phase, state, start, end,
+                                                      self.substeps, self._tyre, self.g)[0]
+            except Exception as exc:   # noqa: BLE001
+                self._sensitivity = np.full(len(SENSITIVITIES), np.nan)
+                self._fail(f"the contact force's sensitivity: {type(exc).__name__}: {exc}")
+        return float(self._sensitivity[k])
+
+    def _check_plausible(self, t):
+        """Flag (and warn of, once the next step starts from this one) rigid contact in
+        tension and a contact force of the vehicle's own (contact or tyre) beyond
+        PLAUSIBLE_FORCE axle loads."""
+        weight = float(self._fleet.weight(self.g)[0])
+        self.tension = int(self._phase == CONTACT and self.p_c < 0.0)
+        # in flight and impact p_c is the master's P (a hard impact pulse may reach 1000 axle loads)
+        self.implausible = int(self._phase in (CONTACT, COMPLIANT) and abs(self.p_c) > PLAUSIBLE_FORCE * weight)
+        if self.tension:
+            self.hold_warning("tension", f"t = {t:.9g} s: rigid contact carries tension, p_c = {self.p_c:.6g} N < 0 "
+                              "at the end of the step, and the next step is still in contact (mode 1): the wheel "
+                              "should have been switched to flight (mode 2) where p_c crossed 0; the output "
+                              "'tension' flags every such step (this is logged once)",
+                              still=lambda: self.mode == CONTACT)
+        if self.implausible:
+            self.hold_warning("p_c", f"t = {t:.9g} s: |p_c| = {abs(self.p_c):.6g} N is {abs(self.p_c) / weight:.3g} "
+                              f"axle loads (M1 + M2) g = {weight:.7g} N, beyond {PLAUSIBLE_FORCE:g}: the coupling "
+                              "has probably diverged (rigid contact under an explicit exchange is unstable: "
+                              "iterate the step or use compliant contact); the output 'implausible' flags every "
+                              "such step (this is logged once)")
 
     def _publish(self, state, t, u):
         """The outputs at time t from the wheel state and the surface u at t."""

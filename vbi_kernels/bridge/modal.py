@@ -114,16 +114,42 @@ class ModalBridge:
         (N,) or (N, K) like the modal state.  v, a: horizontal speed and acceleration.
         """
         x = np.asarray(x, dtype=float)
-        phi, phi1, phi2 = self.modes.shapes(x, (0, 1, 2))
         r, r1, r2 = self.roughness(x)
         v, a = np.broadcast_to(v, x.shape), np.broadcast_to(a, x.shape)
+        w, wd, wdd = self._deck_motion(q, qd, qdd, x, v, a)
         if np.ndim(q) > 1:
             r, r1, r2, v, a = (arr[:, None] for arr in (r, r1, r2, v, a))
-        u = phi.T @ q + r
-        ud = phi.T @ qd + v * (phi1.T @ q) + v * r1
-        udd = (phi.T @ qdd + 2.0 * v * (phi1.T @ qd) + v * v * (phi2.T @ q) + a * (phi1.T @ q)
-               + v * v * r2 + a * r1)
-        return u, ud, udd
+        return w + r, wd + v * r1, wdd + v * v * r2 + a * r1
+
+    def _deck_motion(self, q, qd, qdd, x, v, a):
+        """The deflection's part of eqs. (2)-(4) under wheels at x moving at v, a (N,): w,
+        its total rate and acceleration, linear in the modal state."""
+        phi, phi1, phi2 = self.modes.shapes(x, (0, 1, 2))
+        if np.ndim(q) > 1:
+            v, a = v[:, None], a[:, None]
+        return (phi.T @ q, phi.T @ qd + v * (phi1.T @ q),
+                phi.T @ qdd + 2.0 * v * (phi1.T @ qd) + v * v * (phi2.T @ q) + a * (phi1.T @ q))
+
+    def compliance(self, h, x0, v0, a0, substeps=1):
+        """The end-of-step interface matrices of ``advance`` (same h, x0, v0, a0, substeps):
+        (3, N, N) with [0][i, l] = du_i/dF_l (m/N), [1] du'_i/dF_l (m/(s N)), [2] du''_i/dF_l
+        (m/(s^2 N)), u_i the surface under wheel i at the step end and F_l the end-of-step
+        force on wheel l.  The step is affine in those forces, so these are exact: the step
+        of a deck at rest under unit end forces, one column per wheel.  Rows of wheels off
+        the deck at the end (as ``under_wheels``) and columns of wheels that loaded no
+        (sub-)step are 0."""
+        x0, v0, a0 = (np.atleast_1d(np.asarray(arr, dtype=float)) for arr in (x0, v0, a0))
+        N = x0.size
+        rest = np.zeros((self.n, N))
+        q, qd, qdd = self.advance(h, rest, rest, rest, x0, v0, a0, np.zeros((N, N)), np.eye(N), substeps)
+        x, v = travel(x0, v0, a0, h), v0 + a0 * h
+        out = np.zeros((3, N, N))
+        on = self.on_deck(x, END_SLACK * self.modes.beam.length)
+        if on.any():
+            for k, block in enumerate(self._deck_motion(q, qd, qdd, x[on], np.broadcast_to(v, x.shape)[on],
+                                                        np.broadcast_to(a0, x.shape)[on])):
+                out[k][on] = block
+        return out
 
     def equilibrium_acceleration(self, q, qd, x, F):
         """q'' that satisfies the modal equations at an instant, for wheel forces F (N,) at x (N,)."""

@@ -30,7 +30,7 @@ from .tyre import step_compliant_ends
 
 __all__ = ["CONTACT", "FLIGHT", "IMPACT", "COMPLIANT", "PHASES", "CONTACT_MODELS", "FIELDS", "Inputs", "WheelState",
            "contact_step", "free_step", "compliant_step", "phase_step", "communication_step",
-           "initial_state", "impulse", "wheel_outputs"]
+           "initial_state", "impulse", "wheel_outputs", "force_sensitivity", "SENSITIVITY_STEP"]
 
 CONTACT, FLIGHT, IMPACT, COMPLIANT = 1, 2, 3, 5
 PHASES = (CONTACT, FLIGHT, IMPACT, COMPLIANT)
@@ -131,6 +131,37 @@ def communication_step(stepper, h, fleet, phase, state: WheelState, start: Input
         s = i / n
         state = phase_step(stepper, h / n, fleet, phase, state, end if i == n else start.ramp(end, s), tyre, g)
     return state
+
+
+#: the compliant tyre's difference step, as a fraction of its static deflection
+SENSITIVITY_STEP = 1e-6
+
+
+def force_sensitivity(stepper, h, fleet, phase, state: WheelState, start: Inputs, end: Inputs,
+                      substeps=1, tyre=None, g=GRAVITY) -> np.ndarray:
+    """dp_c/d(u, u', u'', P), (N, 4): how the end-of-step contact force of
+    ``communication_step`` (same arguments, h > 0) moves with its end-of-step inputs (N/m,
+    N s/m, N s^2/m, -).  CONTACT, FLIGHT and IMPACT are affine in them: exact, the step of a
+    vehicle at rest under unit end inputs (no gravity), one column per input.  COMPLIANT
+    (the tyre's end force solves a scalar equation, and Hertz is not affine) by central
+    differences of the whole step in u and u' (steps SENSITIVITY_STEP of the tyre's static
+    deflection, and that over h), exact to rounding for a loaded linear tyre."""
+    N = fleet.n
+    if phase != COMPLIANT:
+        zero = np.zeros((N, 4))
+        rest = WheelState(*(zero,) * len(FIELDS))
+        unit = Inputs(*(np.broadcast_to(row, (N, 4)) for row in np.eye(4)))
+        return communication_step(stepper, h, fleet, phase, rest, Inputs(zero, zero, zero, zero), unit,
+                                  substeps, tyre, 0.0).p_c
+    out = np.zeros((N, 4))
+    du = SENSITIVITY_STEP * np.asarray(tyre.static_deflection(fleet.weight(g)), dtype=float)
+    for k, delta in ((0, du), (1, du / h)):
+        force = []
+        for sign in (1.0, -1.0):
+            shifted = end._replace(**{end._fields[k]: np.asarray(end[k], dtype=float) + sign * delta})
+            force.append(communication_step(stepper, h, fleet, phase, state, start, shifted, substeps, tyre, g).p_c)
+        out[:, k] = (force[0] - force[1]) / (2.0 * delta)
+    return out
 
 
 def impulse(state: WheelState, fleet, J) -> WheelState:
