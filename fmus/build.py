@@ -33,6 +33,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 from pythonfmu.builder import FmuBuilder
 
+from fmus.support import RATE_SUFFIX
 from vbi_kernels.common.errors import ParameterError, check_whole
 
 HERE = Path(__file__).resolve().parent
@@ -158,20 +159,34 @@ _TYPES = {"Real": "GV_REAL", "Integer": "GV_INTEGER", "Enumeration": "GV_INTEGER
 def _guard_config(md, impl: str) -> str:
     """guard_config.h: the variable table of fmi2_guard.c, indexed by value reference."""
     by_vr = {v.valueReference: v for v in md.modelVariables}
+    by_name = {v.name: v for v in md.modelVariables}
     rows = []
     for vr in range(max(by_vr) + 1 if by_vr else 0):
         v = by_vr.get(vr)
         if v is None:
-            rows.append("    {0, 0, \"\"},")
+            rows.append("    {0, 0, \"\", -1},")
             continue
         settable = v.causality == "input" or (v.causality == "parameter" and v.variability == "tunable")
         flags = ("GV_SET_INIT | GV_SET_RUN" if settable else
                  "GV_SET_INIT" if v.causality == "parameter" else "0")
-        rows.append(f"    {{{_TYPES[v.type]}, {flags}, {json.dumps(v.name)}}},")
+        rate = by_name.get(f"{v.name}{RATE_SUFFIX}")
+        rate = rate.valueReference if v.causality == "input" and rate is not None and rate.causality == "local" else -1
+        rows.append(f"    {{{_TYPES[v.type]}, {flags}, {json.dumps(v.name)}, {rate}}},")
     error = next((v.valueReference for v in md.modelVariables if v.name == "error" and v.type == "String"), -1)
     return "\n".join([f"/* written by fmus/build.py from {md.modelName}'s modelDescription.xml */",
                       f"#define GUARD_IMPL {json.dumps(impl)}", f"#define GUARD_ERROR_VR {error}",
                       f"#define GUARD_N_VR {len(rows)}", "static const GuardVar GUARD_VARS[] = {", *rows, "};", ""])
+
+
+def _model_description(xml: bytes) -> bytes:
+    """pythonfmu's modelDescription.xml with what the guard adds: canInterpolateInputs (the
+    guard's fmi2SetRealInputDerivatives hands first derivatives to the slaves' ``_rate``
+    locals)."""
+    text = xml.decode("utf-8")
+    text, n = re.subn(r'canInterpolateInputs="false"', 'canInterpolateInputs="true"', text)
+    if n != 1:
+        raise BuildError("modelDescription.xml: no single <CoSimulation> element to mark canInterpolateInputs")
+    return text.encode("utf-8")
 
 
 def guard(fmu: Path) -> None:
@@ -208,6 +223,8 @@ def guard(fmu: Path) -> None:
                 data = src.read(item)
                 if item.filename == folder + lib:
                     item.filename = folder + impl
+                if item.filename == "modelDescription.xml":
+                    data = _model_description(data)
                 dst.writestr(item, data)
             entry = zipfile.ZipInfo(folder + lib, date_time=src.getinfo(folder + lib).date_time)
             entry.external_attr = 0o755 << 16

@@ -16,11 +16,11 @@ import pickle
 import traceback
 
 import numpy as np
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, String
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Real, String
 from pythonfmu.enums import Fmi2Status
 
 __all__ = ["SlaveSupport", "parse_floats", "finite_inputs", "finite_outputs", "problem", "TIME_RTOL", "MAX_SUBSTEPS",
-           "ERROR_ROW", "PLAUSIBLE_FORCE", "PLAUSIBLE_DEFLECTION"]
+           "ERROR_ROW", "PLAUSIBLE_FORCE", "PLAUSIBLE_DEFLECTION", "INPUT_TIMINGS", "RATE_SUFFIX", "TIMING_ROW"]
 
 # attributes of pythonfmu's Fmi2Slave that must not be replaced on restore (the C side
 # holds the log list; ``vars`` holds getters closed over ``self``)
@@ -37,9 +37,23 @@ MAX_SUBSTEPS = 10_000   # internal steps per communication step: more would hang
 # master's diverging exchange otherwise runs on silently)
 PLAUSIBLE_FORCE = 100.0       # |contact force| in axle loads, in contact (the paper's rough cases: up to 5)
 PLAUSIBLE_DEFLECTION = 0.1    # |deck deflection| as a fraction of the longest span
+#: what an input set before doStep(t, h) means (docs/interface.md, Timing): ``start``, the FMI
+#: standard, its value at t, extrapolated over the step with the rate a master sets by
+#: fmi2SetRealInputDerivatives (0 unless set: held); ``end``, its value at t + h, the inputs
+#: ramped linearly from the last step's (an iterating master's: a rigid wheel meets the deck
+#: at t + h)
+INPUT_TIMINGS = ("start", "end")
+RATE_SUFFIX = "_rate"   # the local variable that holds an input's derivative (fmus/guard sets it)
 #: the ``error`` output every slave has (a row of ``SlaveSupport.register_table``)
 ERROR_ROW = ("error", Fmi2Causality.output, Fmi2Variability.discrete, String, "", None,
              "'' or the message that stopped the FMU")
+
+
+#: the ``input_timing`` parameter every slave has
+TIMING_ROW = ("input_timing", Fmi2Causality.parameter, Fmi2Variability.fixed, String, "start", None,
+              "start (FMI standard: inputs are values at the step start, extrapolated with the rates set by "
+              "fmi2SetRealInputDerivatives) | end (inputs are values at the step end, ramped from the last "
+              "step's: an iterating master's choice)")
 
 
 def _copy(value):
@@ -120,6 +134,31 @@ class SlaveSupport:
         (fmpy's logger proxy, like most C hosts, formats it): a '%' from a parameter value
         would read garbage arguments, so every '%' is sent as '%%'."""
         super().log(str(msg).replace("%", "%%"), Fmi2Status.ok if status is None else status, category, debug)
+
+    # -- input timing --------------------------------------------------------------------
+    def register_rates(self, names):
+        """A local Real ``<name>_rate`` per continuous input: its time derivative for the
+        next steps (start timing), set through fmi2SetRealInputDerivatives (order 1)."""
+        self.register_table((f"{name}{RATE_SUFFIX}", Fmi2Causality.local, Fmi2Variability.continuous, Real, 0.0,
+                             None, f"d({name})/dt for the steps from now on, set by fmi2SetRealInputDerivatives "
+                                   f"(order 1); input_timing = start only") for name in names)
+
+    def checked_timing(self) -> str:
+        timing = str(self.input_timing).strip().lower()
+        if timing not in INPUT_TIMINGS:
+            raise ValueError(f"parameter 'input_timing' = {self.input_timing!r}: must be one of "
+                             f"{', '.join(INPUT_TIMINGS)}")
+        return timing
+
+    def input_ends(self, names, previous, h) -> tuple:
+        """(start, end): the values of the continuous inputs ``names`` at the start and the
+        end of a step of h (s), by ``input_timing``: start, the inputs and the inputs plus h
+        times their rates; end, ``previous`` (the last step's end values) and the inputs.
+        ValueError naming a non-finite input or rate."""
+        now = np.array(finite_inputs(self, names))
+        if self._timing == "end":
+            return np.asarray(previous, dtype=float), now
+        return now, now + h * np.array(finite_inputs(self, [f"{n}{RATE_SUFFIX}" for n in names]))
 
     # -- warnings about a step, once a step starts from it ------------------------------
     def hold_warning(self, kind: str, message: str, still=None):

@@ -103,9 +103,11 @@ class Bridge:
         return out if len(out) > 1 else out[0]
 
     def init(self, t0=0.0, **values):
+        """Initialise with ``values``; the inputs are end-of-step values (input_timing = end)
+        as the project's master sets them, unless ``values`` say otherwise."""
         self._guard(self.fmu.setupExperiment, None, t0)
         self._guard(self.fmu.enterInitializationMode)
-        self.set(**values)
+        self.set(**{"input_timing": "end", **values})
         self.initialised = True         # terminate is due even if exitInitializationMode fails
         self._guard(self.fmu.exitInitializationMode)
         return self
@@ -202,8 +204,11 @@ def test_validation_and_model_description(built):
         params = {"spans", "EI", "rhoA", "left_end", "right_end", "n_modes", "damping", "roughness",
                   "rough_depth", "rough_wavelength", "rough_class", "rough_seed", "rough_n_min",
                   "rough_n_max", "rough_n_waves", "rough_profile", "rough_smoothing", "integrator",
-                  "theta", "substeps", "monitor_positions"} | {f"W_{i}" for i in range(1, axles + 1)}
-        assert set(var) == params | per_axle | set(impulses) | outputs
+                  "theta", "substeps", "monitor_positions", "input_timing"} | {f"W_{i}" for i in range(1, axles + 1)}
+        rates = {f"F_{i}_rate" for i in range(1, axles + 1)}
+        assert set(var) == params | per_axle | set(impulses) | outputs | rates
+        assert all(var[n].causality == "local" and var[n].type == "Real" for n in rates)
+        assert cs.canInterpolateInputs
         assert {n for n, v in var.items() if v.causality == "input"} == per_axle | set(impulses)
         assert {n for n, v in var.items() if v.causality == "output"} == outputs
         assert all(var[n].causality == "parameter" and var[n].variability == "fixed" for n in params)
@@ -222,8 +227,9 @@ def test_validation_and_model_description(built):
         assert by_vr[first_new - 1] == "qd_50" and by_vr[-1] == "error"
         assert by_vr[first_new:first_new + axles + 5] == ([f"W_{i}" for i in range(1, axles + 1)] + [
             "length", "r_entry", "kinetic_energy", "monitor_count", "mode_count"])
-        # the impulses after every output but the flag
-        assert by_vr[-axles - 4:-1] == ["wd_200", "wd_201"] + impulses + ["implausible"]
+        # the impulses after every output but the flag, then the timing and the rates
+        assert by_vr[-2 * axles - 5:-1] == (["wd_200", "wd_201"] + impulses + ["implausible", "input_timing"]
+                                            + sorted(rates))
         first_out = by_vr.index("u_1")
         assert by_vr[first_out:first_out + 4 * axles] == [f"{n}_{i}" for i in range(1, axles + 1)
                                                           for n in ("u", "ud", "udd", "mobility")]
@@ -378,6 +384,7 @@ BAD = [
     (dict(roughness="profile", rough_profile="/nonexistent/profile.csv"), "rough_profile"),
     (dict(roughness="profile"), "rough_profile"),
     (dict(integrator="euler"), "integrator"),
+    (dict(input_timing="middle"), "input_timing"),
     (dict(theta=0.5), "theta"),
     (dict(substeps=0), "substeps"),
     (dict(damping=-0.1), "damping"),
@@ -973,3 +980,42 @@ def test_compliance_outputs_equal_differences_of_the_fmu_with_rollback(make, sub
     assert (np.diag(C[0])[:2] < 0).all()         # an upward force on a wheel pushes the deck under it down
     np.testing.assert_allclose(C[0][0, 1], C[0][1, 0], rtol=2e-2)   # about reciprocal (Phi at tau, at the end)
     b.fmu.freeFMUstate(start)
+
+
+def test_standard_input_timing_holds_or_extrapolates_the_forces_with_their_derivatives(make):
+    """input_timing = start (the default, the FMI standard): F_i set before doStep(t, h) is
+    the force at t, over the step F_i + s dF_i/dt with the rate a master sets through
+    fmi2SetRealInputDerivatives (held, rate 0, unless set): the kernel step with F0 = F and
+    F1 = F + h rate, to 1e-12; the rate persists until set again.
+    Only order 1 of a continuous input with a rate is taken: anything else is an error
+    naming the variable."""
+    beam, kernel = kernel_bridge()
+    x, v, a = np.array([8.0, 30.0, -4.0]), np.array([25.0, 30.0, 25.0]), np.zeros(3)
+    F = np.array([1.2e5, 2.0e5, 1.6e5])
+    init = dict(THREE_SPANS, input_timing="start",
+                **{f"{q}_{i}": float(arr[i - 1]) for q, arr in (("x", x), ("v", v), ("a", a), ("F", F)) for i in (1, 2, 3)})
+    b = make(3).init(**init)
+    vr = {n: b.var[n].valueReference for n in ("F_1", "F_2", "F_3", "x_1", "error")}
+    q, qd, qdd = kernel.at_rest(x, F)
+    h, t = 1e-3, 0.0
+    for rates in ((0.0, 0.0, 0.0), (2e6, -1e6, 5e5), None, (0.0, 3e6, 0.0)):   # None: not set again
+        if rates is not None:
+            b.fmu.setRealInputDerivatives([vr["F_1"], vr["F_2"], vr["F_3"]], [1, 1, 1], list(rates))
+            rate = np.array(rates)
+        F = F * 1.02
+        b.set(**{f"x_{i}": float(x[i - 1] + v[i - 1] * t) for i in (1, 2, 3)},
+              **{f"F_{i}": float(F[i - 1]) for i in (1, 2, 3)})
+        b.step(t, h)
+        q, qd, qdd = kernel.advance(h, q, qd, qdd, x + v * t, v, a, F, F + h * rate)
+        got_q, got_qd = _modal(b)
+        np.testing.assert_allclose(got_q, q, rtol=0, atol=1e-12 * np.abs(q).max())
+        np.testing.assert_allclose(got_qd, qd, rtol=0, atol=1e-12 * np.abs(qd).max())
+        t += h
+    for args, words in ((([vr["F_1"]], [2], [1.0]), "variable 'F_1': order 2, only the first derivative"),
+                        (([vr["x_1"]], [1], [1.0]), "variable 'x_1' is not a continuous input with a derivative"),
+                        (([vr["F_2"]], [1], [float("nan")]), "variable 'F_2': derivative nan must be finite")):
+        with pytest.raises(FMICallException):
+            b.fmu.setRealInputDerivatives(*args)
+        assert words in b.messages(ERROR)[-1][1]
+    assert b.get("error") == ""                                 # a refused call changes nothing
+    b.step(t, h)

@@ -90,9 +90,10 @@ def fmu_parameters(sc):
 
 
 # (from, output, to, input): p_c -> F_1, the deck surface back, and the axle's kinematics.
-# x_1, v_1, a_1 are step-START values for the bridge; with Jacobi exchange the vehicle's
-# output at the previous step end is exactly the current step's start.  F_1, u, ud, udd are
-# step-END values for their FMUs, so they lag one step: the first-order coupling error.
+# With the FMI standard's input timing (the FMUs' default) every input is the value at the
+# step's start: with Jacobi exchange the other FMU's output at the previous step end.  The
+# kinematics x_1, v_1, a_1 are exact so; F_1, u, ud, udd are held over the step (libcosim
+# sets no input derivatives): the first-order coupling error.
 CONNECTIONS = [("vehicle", "p_c", "bridge", "F_1"), ("vehicle", "x", "bridge", "x_1"),
                ("vehicle", "v", "bridge", "v_1"), ("vehicle", "a", "bridge", "a_1"),
                ("bridge", "u_1", "vehicle", "u"), ("bridge", "ud_1", "vehicle", "ud"),
@@ -201,7 +202,7 @@ def test_libcosim_diverging_on_rigid_contact_is_warned_naming_what_left_its_boun
     weight = (5.0e4 + sc.vehicles[0].M2) * sc.g
     cosim = libcosim_crossing(fmus, 200, vehicle=dict(contact="rigid", M1=5.0e4),
                               bridge=dict(F_1=weight))
-    assert np.abs(cosim["w_1"]).max() > 1e3                    # diverged, as before
+    assert np.abs(cosim["w_1"]).max() > 100.0                  # diverged, as before (metres)
     assert cosim["errors"] == ["", ""]                          # finite: no error, but ...
     assert cosim["flags"] == {"vehicle.tension": 1, "vehicle.implausible": 1, "bridge.implausible": 1}
     logged = capfd.readouterr().out
@@ -214,17 +215,27 @@ def test_libcosim_diverging_on_rigid_contact_is_warned_naming_what_left_its_boun
 
 def test_libcosim_agrees_with_monolithic_at_the_fine_step(crossing):
     history, Dd = deviation(*crossing(FINE))
-    # measured at 800 steps: history 2.72e-3, D_d 1.80e-3 (relative); bounds ~2x that
+    # measured at 800 steps (standard input timing, held over the step): history 3.30e-3,
+    # D_d 2.18e-3 (relative); bounds ~1.7x that.  (With input_timing = end: 2.72e-3, 1.80e-3.)
     assert history < 5.5e-3
     assert Dd < 3.6e-3
+
+
+#: the accuracy a standard master gets here: |D_d - D_d(monolithic)| <= C h, C in 1/s.
+#: Measured (libcosim, input_timing = start, inputs held): 16.7, 16.5, 15.6 at 200, 400, 800
+#: steps, i.e. a relative error of about 1.8 h / T over a crossing of T s (docs/other-tools.md)
+ERROR_CONSTANT = 16.7
 
 
 def test_libcosim_coupling_error_is_first_order(crossing):
     """Jacobi lags each coupling variable by one step: the error vs the monolithic solver
     (same contact model, integrator and step) is O(h), so 4x more steps give ~4x less.
-    Measured: history 1.33e-2, 5.66e-3, 2.72e-3 (order 1.14); D_d 8.55e-3, 3.76e-3, 1.80e-3
-    (order 1.12) at 200, 400, 800 steps."""
+    Measured (standard timing): history 1.72e-2, 7.00e-3, 3.30e-3; D_d 9.35e-3, 4.62e-3,
+    2.18e-3 at 200, 400, 800 steps; the constant of |Delta D_d| <= C h: ERROR_CONSTANT."""
     errors = np.array([deviation(*crossing(n)) for n in STEPS])    # (steps, [history, Dd])
+    for n, (_, Dd) in zip(STEPS, errors):
+        cosim, mono = crossing(n)
+        assert Dd * mono.Dd / cosim["h"] <= 1.05 * ERROR_CONSTANT
     for j, what in enumerate(("history", "D_d")):
         order = -np.polyfit(np.log(STEPS), np.log(errors[:, j]), 1)[0]
         assert 0.7 < order < 1.5, f"{what}: fitted order {order:.2f}, errors {errors[:, j]}"

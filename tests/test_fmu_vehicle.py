@@ -25,7 +25,9 @@ from master.scenario import paper_scenario
 from vbi_kernels.common.steppers import Stepper
 from vbi_kernels.vehicle.tyre import Tyre, step_compliant_ends
 from vbi_kernels.vehicle.model import Fleet, Vehicle, free_flight_exact
-from vbi_kernels.vehicle.phases import FIELDS, FLIGHT, Inputs, WheelState, communication_step, impulse
+from vbi_kernels.common.steppers import make_stepper
+from vbi_kernels.vehicle.phases import (COMPLIANT, CONTACT as RIGID, FIELDS, FLIGHT, Inputs, WheelState,
+                                        communication_step, impulse)
 
 OUTPUTS = ("p_c", "y1", "y1d", "y1dd", "y2", "y2d", "y2dd", "x", "v", "a", "gap")
 PARAMS = dict(M1=2.5e4, M2=1.0e5, k=1.0e5 * 12.0**2, c=2 * 0.125 * 1.0e5 * 12.0, g=9.81)
@@ -88,8 +90,10 @@ class Vehicle_FMU:
                 self.fmu.setString(vr, [str(value)])
 
     def init(self, params=None, **inputs):
+        """Initialise; the inputs are end-of-step values (input_timing = end) as the project's
+        master sets them, unless ``params`` say otherwise."""
         self.fmu.setupExperiment(startTime=self.t)
-        self.set(**(params or {}))
+        self.set(**{"input_timing": "end", **(params or {})})
         self.fmu.enterInitializationMode()
         self.set(**inputs)
         self.fmu.exitInitializationMode()
@@ -146,13 +150,15 @@ def test_fmpy_validation_and_capabilities(fmu_path):
     J = variables["J"]
     assert J.type == "Real" and J.variability == "discrete" and float(J.start) == 0.0 and "[N.s]" in J.description
     by_vr = [v.name for v in sorted(md.modelVariables, key=lambda v: v.valueReference)]
-    assert by_vr[-9:] == ["in_contact", "J", "tension", "implausible", "dp_c_du", "dp_c_dud", "dp_c_dudd", "dp_c_dP",
-                          "error"]                                # appended: the others keep theirs
+    rates = ["u_rate", "ud_rate", "udd_rate", "P_rate"]
+    assert by_vr[-14:] == ["in_contact", "J", "tension", "implausible", "dp_c_du", "dp_c_dud", "dp_c_dudd", "dp_c_dP",
+                           "input_timing", *rates, "error"]        # appended: the others keep theirs
+    assert all(variables[n].causality == "local" for n in rates) and md.coSimulation.canInterpolateInputs
     assert all(variables[n].type == "Integer" and variables[n].causality == "output"
                for n in ("tension", "implausible"))
     assert {v.name for v in md.modelVariables if v.causality == "parameter"} == {
         "M1", "M2", "k", "c", "g", "offset", "v0", "a0", "x0", "contact", "tyre_law", "tyre_k", "tyre_c",
-        "tyre_exponent", "integrator", "theta", "substeps"}
+        "tyre_exponent", "integrator", "theta", "substeps", "input_timing"}
 
 
 # -- rigid contact: the monolithic solver's vehicle part, step by step ------------------------
@@ -462,6 +468,7 @@ def test_substeps_equal_smaller_communication_steps(make, contact, mode):
     (dict(theta=0.9), "theta"),
     (dict(substeps=0), "substeps"),
     (dict(integrator="euler"), "integrator"),
+    (dict(input_timing="middle"), "input_timing"),
     (dict(v0=0.0), "v0"),
 ])
 def test_bad_parameters_fail_initialisation_with_fmi2error(unpacked, params, field):
@@ -754,3 +761,34 @@ def test_a_contact_force_beyond_a_hundred_axle_loads_is_flagged_and_warned(make)
     fmu.close = lambda: None
     warned = _warnings(fmu)
     assert len(warned) == 1 and "|p_c| = " in warned[0] and "axle loads (M1 + M2) g = 1226250 N, beyond 100" in warned[0]
+
+
+@pytest.mark.parametrize("contact", ["rigid", "compliant"])
+def test_standard_input_timing_extrapolates_the_inputs_with_their_derivatives(make, contact):
+    """input_timing = start (the default, the FMI standard): u, ud, udd, P set before
+    doStep(t, h) are the values at t; over the step they go linearly to value + h rate, the
+    rates set through fmi2SetRealInputDerivatives (0, held, unless set): the kernels'
+    communication step from those start to those end values, to 1e-12."""
+    params = dict(PARAMS, contact=contact, input_timing="start")
+    if contact == "compliant":
+        params.update(tyre_k=2.45e9, tyre_c=2e4)
+    fmu = make(params, u=0.0, ud=4e-2, udd=0.0)
+    fleet = Fleet.of([Vehicle(PARAMS["M1"], PARAMS["M2"], PARAMS["k"], PARAMS["c"])])
+    stepper = make_stepper("wilson", 1.4)
+    tyre = Tyre("linear", 2.45e9, 2e4) if contact == "compliant" else None
+    phase = COMPLIANT if contact == "compliant" else RIGID
+    state = WheelState.one(*fmu.get(*FIELDS))
+    vr = [fmu.vr[n] for n in ("u", "ud", "udd", "P")]
+    h, rate = 1e-3, np.zeros(4)
+    for k in range(6):
+        now = np.array([*surface(k * h), 0.0])
+        if k in (2, 4):
+            rate = np.array([0.05, -1.2, 30.0, 0.0]) * (k - 1)
+            fmu.fmu.setRealInputDerivatives(vr, [1] * 4, list(rate))
+        fmu.step(h, u=now[0], ud=now[1], udd=now[2], mode=1, P=0.0)
+        state = communication_step(stepper, h, fleet, phase, state, Inputs(*now), Inputs(*(now + h * rate)),
+                                   1, tyre, PARAMS["g"])
+        got = fmu.get(*FIELDS)
+        want = np.array([float(np.ravel(getattr(state, n))[0]) for n in FIELDS])
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+    assert fmu.errors() == []

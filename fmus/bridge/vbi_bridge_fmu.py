@@ -22,7 +22,8 @@ from vbi_kernels.bridge.roughness import FMU_KINDS, FMU_PARAMETERS, ROUGHNESS_KI
 from vbi_kernels.bridge.static import StaticReference
 from vbi_kernels.common.errors import ParameterError, check_nonnegative, check_whole
 from vbi_kernels.common.steppers import make_stepper
-from fmus.support import ERROR_ROW, MAX_SUBSTEPS, PLAUSIBLE_DEFLECTION, SlaveSupport, finite_inputs, parse_floats
+from fmus.support import (ERROR_ROW, MAX_SUBSTEPS, PLAUSIBLE_DEFLECTION, TIMING_ROW, SlaveSupport, finite_inputs,
+                          parse_floats)
 
 PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causality.output
 FIXED, CONT, DISC, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete, Fmi2Initial.exact
@@ -158,11 +159,15 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         self.register_table((f"{name}_{i}", INPUT, DISC, Real, 0.0, None, f"axle {i}: {what} ({u})")
                             for name, u, what in IMPULSE_INPUTS for i in axles)
         self.register_table((name, OUTPUT, DISC, Integer, 0, None, what) for name, what in FLAG_OUTPUTS)
+        self.register_table([TIMING_ROW])
+        self._force_names = tuple(f"F_{i}" for i in axles)
+        self.register_rates(self._force_names)
         self.register_table([ERROR_ROW])
 
     # -- SlaveSupport hooks ------------------------------------------------------------
     def setup(self):
         """Build the bridge from the parameters; state at rest with consistent q''."""
+        self._timing = self.checked_timing()
         self._bridge, self._static, self._W, self._slot_x, self._substeps = self._build()
         x, v, a, F = self._inputs()
         self._impulses()                                  # checked here, applied from the first step on
@@ -179,10 +184,10 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
     def advance(self, t, h):
         """One communication step of length h (s) in ``substeps`` equal steps, after the
         impulses J at its start (the axles at x0 on the deck)."""
-        x0, v0, a0, F1 = self._inputs()
+        x0, v0, a0, _ = self._inputs()
+        F0, F1 = self.input_ends(self._force_names, self._F_prev, h)
         qd = self._bridge.impulse(self._qd, x0, self._impulses())
-        q, qd, qdd = self._bridge.advance(h, self._q, qd, self._qdd, x0, v0, a0, self._F_prev, F1,
-                                          self._substeps)
+        q, qd, qdd = self._bridge.advance(h, self._q, qd, self._qdd, x0, v0, a0, F0, F1, self._substeps)
         if not (np.isfinite(q).all() and np.isfinite(qd).all() and np.isfinite(qdd).all()):
             raise FloatingPointError("the modal state is no longer finite")
         self._q, self._qd, self._qdd, self._F_prev = q, qd, qdd, F1

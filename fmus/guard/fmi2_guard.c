@@ -36,7 +36,9 @@
 
 enum { GV_REAL = 1, GV_INTEGER, GV_BOOLEAN, GV_STRING };   /* Enumeration counts as Integer */
 enum { GV_SET_INIT = 1, GV_SET_RUN = 2 };                  /* settable before / after exitInit */
-typedef struct { unsigned char type, flags; const char *name; } GuardVar;
+/* rate: the value reference of the local Real that holds an input's time derivative (the
+ * slave's "<name>_rate", set by fmi2SetRealInputDerivatives), or -1 */
+typedef struct { unsigned char type, flags; const char *name; long rate; } GuardVar;
 
 #include "guard_config.h"   /* GUARD_IMPL, GUARD_ERROR_VR, GUARD_N_VR, GUARD_VARS[] */
 
@@ -335,11 +337,31 @@ FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2V
     return g ? FAIL(g, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative is false)") : fmi2Error;
 }
 
+/* canInterpolateInputs: a first derivative of a continuous Real input goes to the slave as its
+ * local "<name>_rate" (held until set again); with input_timing = start the slave extrapolates
+ * the input over each step with it */
 FMI2_Export fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                                    const fmi2Integer order[], const fmi2Real value[]) {
     Guard *g = c;
-    (void)vr; (void)nvr; (void)order; (void)value;
-    return g ? FAIL(g, "fmi2SetRealInputDerivatives: not provided (canInterpolateInputs is false)") : fmi2Error;
+    fmi2Status s = usable(g, IN(INITIALIZING) | IN(STEPPING), "fmi2SetRealInputDerivatives");
+    if (s == fmi2OK) s = check_refs(g, vr, nvr, value, GV_REAL, 1, "fmi2SetRealInputDerivatives");
+    if (s == fmi2OK && nvr > 0 && !order) s = FAIL(g, "fmi2SetRealInputDerivatives: %zu values but a NULL order array", nvr);
+    for (size_t i = 0; s == fmi2OK && i < nvr; ++i) {
+        const GuardVar *v = &GUARD_VARS[vr[i]];
+        if (v->rate < 0)
+            return FAIL(g, "fmi2SetRealInputDerivatives: variable '%s' is not a continuous input with a derivative",
+                        v->name);
+        if (order[i] != 1)
+            return FAIL(g, "fmi2SetRealInputDerivatives: variable '%s': order %d, only the first derivative (order 1) "
+                        "is used", v->name, order[i]);
+        if (!isfinite(value[i]))
+            return FAIL(g, "fmi2SetRealInputDerivatives: variable '%s': derivative %g must be finite", v->name, value[i]);
+    }
+    for (size_t i = 0; s == fmi2OK && i < nvr; ++i) {
+        fmi2ValueReference rate = (fmi2ValueReference)GUARD_VARS[vr[i]].rate;
+        s = track(g, impl.SetReal(g->real, &rate, 1, &value[i]));
+    }
+    return s;
 }
 
 FMI2_Export fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,

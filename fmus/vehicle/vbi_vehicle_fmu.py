@@ -2,8 +2,8 @@
 
 A declarative variable table, the parameter checks and calls into ``vbi_kernels.vehicle.phases``
 (the phase steps, the substeps, the linear input ramp, the impulse, the force sensitivity); no
-numerics here.  Inputs
-are the values at the END of the step (the impulse J: at its start); with ``contact = rigid``
+numerics here.  Inputs are the values at the start of the step, extrapolated with their rates
+(or, with ``input_timing = end``, at its end; the impulse J: at its start); with ``contact = rigid``
 the master sets ``mode`` (1 contact, 2 flight, 3 impact), with ``compliant`` the tyre decides.
 See fmus/vehicle/README.md.
 
@@ -24,8 +24,8 @@ from vbi_kernels.vehicle.model import Fleet, Vehicle
 from vbi_kernels.vehicle.phases import (COMPLIANT, CONTACT, CONTACT_MODELS, FIELDS, FLIGHT, IMPACT, Inputs, WheelState,
                                         communication_step, force_sensitivity, impulse, initial_state, wheel_outputs)
 from vbi_kernels.vehicle.tyre import Tyre
-from fmus.support import (ERROR_ROW, MAX_SUBSTEPS, PLAUSIBLE_FORCE, SlaveSupport, finite_inputs, finite_outputs,
-                          problem)
+from fmus.support import (ERROR_ROW, MAX_SUBSTEPS, PLAUSIBLE_FORCE, TIMING_ROW, SlaveSupport, finite_inputs,
+                          finite_outputs, problem)
 
 PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causality.output
 EXACT = Fmi2Initial.exact
@@ -106,6 +106,8 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
                                         description=f"dp_c/d{wrt}: the end-of-step contact force per unit "
                                                     f"end-of-step {wrt} over the last step; 0 before the first "
                                                     f"(exact in modes 1-3; central differences on the tyre) [{unit}]"))
+        self.register_table([TIMING_ROW])
+        self.register_rates(INPUTS)
         self.register_table([ERROR_ROW])
 
     # -- initialisation: check the parameters, static equilibrium on the surface ------------
@@ -125,6 +127,10 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
             largest = max(("M1", "M2", "g"), key=lambda n: abs(getattr(self, n)))
             problems.append(f"parameter '{largest}' = {getattr(self, largest)!r}: the weight (M1 + M2) g "
                             "is beyond floating-point range")
+        try:
+            self._timing = self.checked_timing()
+        except ValueError as exc:
+            problems.append(str(exc))
         if problems:
             raise ValueError("; ".join(problems))
 
@@ -139,15 +145,15 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
 
     # -- one communication step -------------------------------------------------------------
     def advance(self, t, h):
-        end = Inputs(*finite_inputs(self, INPUTS))
+        start, end = (Inputs(*values) for values in self.input_ends(INPUTS, self._inputs, h))
         J, = finite_inputs(self, ("J",))
         if self._phase != COMPLIANT:
             # a mode set by the master changes the equations from here on, not the state
             self._phase = self._checked_mode()
         state = impulse(WheelState.one(*(getattr(self, name) for name in FIELDS)), self._fleet, J)
-        self._publish(communication_step(self._stepper, h, self._fleet, self._phase, state, self._inputs, end,
+        self._publish(communication_step(self._stepper, h, self._fleet, self._phase, state, start, end,
                                          self.substeps, self._tyre, self.g), t + h, end.u)
-        self._last_step = (self._phase, state, self._inputs, end, h)
+        self._last_step = (self._phase, state, start, end, h)
         self._inputs = end
         self._check_plausible(t + h)
 
