@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import hashlib
+import html
 import json
 import os
 import re
@@ -25,7 +26,9 @@ import sys
 import tempfile
 import zipfile
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
+from xml.sax.saxutils import escape as xml_escape
 
 import fmpy
 import pythonfmu
@@ -41,6 +44,10 @@ ROOT = HERE.parent
 KERNELS = ROOT / "vbi_kernels"
 SUPPORT = HERE / "support.py"
 GUARD = HERE / "guard" / "fmi2_guard.c"   # the FMI front put before pythonfmu's library
+LICENSE = ROOT / "LICENSE"
+#: what the kernels import: the FMU's resources/requirements.txt (``pythonfmu deploy``)
+RUNTIME = ("numpy", "scipy")
+
 #: The checkout's build folder: the FMUs the co-simulation builds (fmus/axlesN-modalM) and
 #: the lock processes take while they build them.
 BUILD_DIR = ROOT / "build"
@@ -74,7 +81,8 @@ class BuildError(RuntimeError):
 
 def _sources(fmu: Fmu, kernels: Path):
     """(name in the FMU, file) of everything that decides what ships: the builder too."""
-    files = [(f.name, f) for f in (Path(__file__).resolve(), GUARD, SUPPORT, fmu.script)]
+    files = [(f.name, f) for f in (Path(__file__).resolve(), GUARD, SUPPORT, fmu.script, LICENSE,
+                                   fmu.script.parent / "README.md")]
     files.append(("kernels/__init__.py", kernels / "__init__.py"))
     for part in fmu.kernels:
         files += [(f"kernels/{p.relative_to(kernels).as_posix()}", p)
@@ -139,7 +147,7 @@ def build_one(name: str, out: Path, newargs: dict, force: bool = False, *, kerne
     built = Path(built)
     if built.name != fmu.name:   # pythonfmu names the FMU after the slave's class
         raise BuildError(f"{name}: the slave script's class is named {built.stem!r}: it must be the FMUS key")
-    guard(built)
+    guard(built, fmu_def.script.parent / "README.md")
     problems = validate_fmu(str(built))
     if problems:
         raise BuildError(f"{name}: fmpy validation found {len(problems)} problem(s):\n  " + "\n  ".join(problems))
@@ -178,20 +186,56 @@ def _guard_config(md, impl: str) -> str:
                       f"#define GUARD_N_VR {len(rows)}", "static const GuardVar GUARD_VARS[] = {", *rows, "};", ""])
 
 
-def _model_description(xml: bytes) -> bytes:
-    """pythonfmu's modelDescription.xml with what the guard adds: canInterpolateInputs (the
+def _metadata() -> dict:
+    """Version, licence and copyright of this project, and the runtime requirements, from its
+    installed metadata (pyproject.toml) and LICENSE."""
+    requires = [r.split(";")[0].strip() for r in metadata.requires("vbi-cosim") or ()]
+    runtime = [r for r in requires if re.split(r"[<>=!~ ]", r)[0] in RUNTIME]
+    if len(runtime) != len(RUNTIME):
+        raise BuildError(f"pyproject.toml names {runtime} of the FMUs' runtime {RUNTIME}")
+    return dict(version=metadata.version("vbi-cosim"), license="MIT",
+                copyright=LICENSE.read_text().splitlines()[2].strip(), runtime=runtime)
+
+
+def _model_description(xml: bytes, meta: dict) -> bytes:
+    """pythonfmu's modelDescription.xml with what this build adds: canInterpolateInputs (the
     guard's fmi2SetRealInputDerivatives hands first derivatives to the slaves' ``_rate``
-    locals)."""
+    locals), needsExecutionTool="false" (a Python with numpy and scipy is a runtime
+    requirement, resources/requirements.txt, not a tool to couple to), version, licence,
+    copyright and this project as the generation tool."""
     text = xml.decode("utf-8")
-    text, n = re.subn(r'canInterpolateInputs="false"', 'canInterpolateInputs="true"', text)
-    if n != 1:
-        raise BuildError("modelDescription.xml: no single <CoSimulation> element to mark canInterpolateInputs")
+    tool = f"vbi-cosim {meta['version']} (fmus/build.py) on PythonFMU {pythonfmu.__version__}"
+    for pattern, value in ((r'canInterpolateInputs="false"', 'canInterpolateInputs="true"'),
+                           (r'needsExecutionTool="true"', 'needsExecutionTool="false"'),
+                           (r'generationTool="[^"]*"', f'generationTool="{tool}" version="{meta["version"]}" '
+                                                       f'license="{meta["license"]}" '
+                                                       f'copyright="{xml_escape(meta["copyright"])}"')):
+        text, n = re.subn(pattern, value, text, count=1)
+        if n != 1:
+            raise BuildError(f"modelDescription.xml: no {pattern} to rewrite (pythonfmu {pythonfmu.__version__})")
     return text.encode("utf-8")
 
 
-def guard(fmu: Path) -> None:
+def _documentation(readme: Path, name: str) -> bytes:
+    """documentation/index.html: the FMU folder's README as preformatted text."""
+    body = html.escape(readme.read_text(encoding="utf-8"))
+    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{name}</title></head>\n"
+            f"<body><pre style=\"white-space: pre-wrap\">{body}</pre></body></html>\n").encode("utf-8")
+
+
+def _pythonfmu_license() -> bytes:
+    files = [f for f in metadata.files("pythonfmu") or () if f.name.upper().startswith("LICENSE")]
+    if not files:
+        raise BuildError("pythonfmu's licence text is not installed with it: cannot ship it in the FMU")
+    return files[0].locate().read_bytes()
+
+
+def guard(fmu: Path, readme: Path) -> None:
     """Put fmi2_guard (guard/README.md) in front of pythonfmu's library for this platform:
-    it becomes binaries/<platform>/<id>.so and loads pythonfmu's, renamed <id>.pythonfmu.so."""
+    it becomes binaries/<platform>/<id>.so and loads pythonfmu's, renamed <id>.pythonfmu.so.
+    The FMU also gets its modelDescription's additions (``_model_description``), only this
+    platform's binaries, documentation/index.html (``readme``), licenses/ (this project's
+    and pythonfmu's) and resources/requirements.txt."""
     md = read_model_description(str(fmu))
     ident = md.coSimulation.modelIdentifier
     folder = f"binaries/{fmpy.platform}/"
@@ -216,16 +260,25 @@ def guard(fmu: Path) -> None:
         if done.returncode != 0:
             raise BuildError(f"compiling {GUARD.name} failed ({' '.join(cmd)}):\n{done.stderr[-3000:]}")
         staged = Path(tmp) / fmu.name
+        meta = _metadata()
+        added = {"documentation/index.html": _documentation(readme, md.modelName),
+                 "licenses/LICENSE.txt": LICENSE.read_bytes(), "licenses/pythonfmu-LICENSE.txt": _pythonfmu_license(),
+                 "resources/requirements.txt": ("\n".join(meta["runtime"]) + "\n").encode()}
         with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as dst:
             if folder + lib not in src.namelist():
                 raise BuildError(f"{fmu.name}: pythonfmu shipped no {folder}{lib}")
             for item in src.infolist():
+                if item.filename.startswith("binaries/") and not item.filename.startswith(folder):
+                    continue    # only the platform built (guarded) and tested here: not pythonfmu's win64
                 data = src.read(item)
                 if item.filename == folder + lib:
                     item.filename = folder + impl
                 if item.filename == "modelDescription.xml":
-                    data = _model_description(data)
+                    data = _model_description(data, meta)
                 dst.writestr(item, data)
+            for name, data in added.items():
+                dst.writestr(zipfile.ZipInfo(name, date_time=src.getinfo("modelDescription.xml").date_time), data,
+                             zipfile.ZIP_DEFLATED)
             entry = zipfile.ZipInfo(folder + lib, date_time=src.getinfo(folder + lib).date_time)
             entry.external_attr = 0o755 << 16
             dst.writestr(entry, shim.read_bytes(), zipfile.ZIP_DEFLATED)

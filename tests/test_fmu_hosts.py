@@ -559,3 +559,46 @@ def test_both_fmus_and_two_vehicles_in_one_fmpy_process(fmus, crossing, tmp_path
 if __name__ == "__main__" and len(sys.argv) == 6 and sys.argv[1] == "--fmpy-process":
     result = fmpy_process(sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5])
     print(json.dumps(result))
+
+
+# -- 4. what another tool reads from the FMU file ---------------------------------------------
+def test_both_fmus_carry_metadata_documentation_licences_and_requirements(fmus):
+    """What a new user's tool reads: needsExecutionTool false (PyFMI refuses "true"), this
+    project's version, licence and copyright and itself as the generation tool; the FMU
+    folder's README as documentation/index.html, this project's and pythonfmu's licence texts
+    under licenses/, the runtime requirements (numpy, scipy) in resources/requirements.txt
+    for ``pythonfmu deploy``; binaries only for the platform built (guarded) and tested here."""
+    import fmpy
+    from importlib import metadata
+    from fmpy import read_model_description
+
+    for name, path in fmus.items():
+        md = read_model_description(str(path))
+        assert md.coSimulation.needsExecutionTool is False and md.coSimulation.canInterpolateInputs is True
+        assert md.version == metadata.version("vbi-cosim") and md.license == "MIT"
+        assert md.copyright == "Copyright (c) 2026 the vbi-cosim developers"
+        assert md.generationTool.startswith("vbi-cosim ") and "PythonFMU 0.7.0" in md.generationTool
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+            readme = (ROOT / "fmus" / ("bridge" if name == "VbiBridge" else "vehicle") / "README.md").read_text()
+            page = z.read("documentation/index.html").decode()
+            assert page.startswith("<!DOCTYPE html>") and readme.splitlines()[0].replace("`", "") in page.replace("`", "")
+            assert z.read("licenses/LICENSE.txt") == (ROOT / "LICENSE").read_bytes()
+            assert b"MIT License" in z.read("licenses/pythonfmu-LICENSE.txt")
+            assert z.read("resources/requirements.txt").decode().split() == ["numpy>=1.24", "scipy>=1.10"]
+            platforms = {n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2}
+            assert platforms == {fmpy.platform}
+
+
+def test_fmutool_check_finds_nothing(fmus):
+    """fmu-manipulation-toolbox's checker (generic conformity and semantic checks against
+    FMI 2.0) reports no warning or error on either FMU."""
+    tool = Path(sys.executable).with_name("fmutool")
+    if not tool.exists():
+        pytest.skip("fmutool is not installed: pip install -e '.[test]'")
+    for path in fmus.values():
+        done = subprocess.run([str(tool), "-input", str(path), "-check"], capture_output=True, text=True, timeout=300)
+        out = done.stdout + done.stderr
+        assert done.returncode == 0, out
+        assert "This FMU seems to be compliant with FMI-2.0." in out and "No semantic error" in out, out
+        assert not [line for line in out.splitlines() if line.startswith(("WARNING", "ERROR"))], out
