@@ -202,7 +202,8 @@ def _model_description(xml: bytes, meta: dict) -> bytes:
     guard's fmi2SetRealInputDerivatives hands first derivatives to the slaves' ``_rate``
     locals), needsExecutionTool="false" (a Python with numpy and scipy is a runtime
     requirement, resources/requirements.txt, not a tool to couple to), version, licence,
-    copyright and this project as the generation tool."""
+    copyright and this project as the generation tool; the model structure's dependencies
+    (none: no feedthrough) and initial unknowns (every output)."""
     text = xml.decode("utf-8")
     tool = f"vbi-cosim {meta['version']} (fmus/build.py) on PythonFMU {pythonfmu.__version__}"
     for pattern, value in ((r'canInterpolateInputs="false"', 'canInterpolateInputs="true"'),
@@ -213,6 +214,18 @@ def _model_description(xml: bytes, meta: dict) -> bytes:
         text, n = re.subn(pattern, value, text, count=1)
         if n != 1:
             raise BuildError(f"modelDescription.xml: no {pattern} to rewrite (pythonfmu {pythonfmu.__version__})")
+    # the model structure: no output depends directly on an input (each is computed by a
+    # step from the inputs of that step; an input set now acts from the next step), and
+    # every output (initial = calculated) is an initial unknown, depending on the
+    # parameters and the inputs set in initialisation mode (no dependencies attribute)
+    outputs = re.search(r"<Outputs>(.*?)</Outputs>", text, re.S)
+    if outputs is None:
+        raise BuildError("modelDescription.xml: no <Outputs> in the model structure")
+    indices = re.findall(r'<Unknown index="(\d+)"\s*/>', outputs.group(1))
+    unknowns = "".join(f'\n\t\t\t<Unknown index="{i}" dependencies=""/>' for i in indices)
+    initial = "".join(f'\n\t\t\t<Unknown index="{i}"/>' for i in indices)
+    text = (text[:outputs.start()] + f"<Outputs>{unknowns}\n\t\t</Outputs>\n\t\t<InitialUnknowns>{initial}"
+            f"\n\t\t</InitialUnknowns>" + text[outputs.end():])
     return text.encode("utf-8")
 
 

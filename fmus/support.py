@@ -124,7 +124,7 @@ class SlaveSupport:
         writes no unit attribute: the unit goes into the description."""
         for name, causality, variability, kind, start, unit, text in rows:
             setattr(self, name, start)
-            extra = {"initial": Fmi2Initial.exact} if causality == Fmi2Causality.output else {}
+            extra = {"initial": Fmi2Initial.calculated} if causality == Fmi2Causality.output else {}
             var = kind(name, causality=causality, variability=variability,
                        description=f"{text} [{unit}]" if unit else text, **extra)
             (self.register_parameter if causality == Fmi2Causality.parameter else self.register_variable)(var)
@@ -133,6 +133,8 @@ class SlaveSupport:
         """pythonfmu 0.7.0 hands the message to the host's logger as its printf format
         (fmpy's logger proxy, like most C hosts, formats it): a '%' from a parameter value
         would read garbage arguments, so every '%' is sent as '%%'."""
+        if self.__dict__.get("_previewing"):    # said again when initialisation ends
+            return
         super().log(str(msg).replace("%", "%%"), Fmi2Status.ok if status is None else status, category, debug)
 
     # -- input timing --------------------------------------------------------------------
@@ -197,11 +199,62 @@ class SlaveSupport:
     def _fmu_state_from_bytes(data: bytes):
         return pickle.loads(data)
 
+    # -- outputs in initialisation mode ------------------------------------------------
+    # Outputs are initial = calculated: a host may read them in initialisation mode, after
+    # setting parameters and inputs, before exitInitializationMode (libcosim copies them to
+    # the connected inputs then).  So a read in initialisation mode runs ``setup`` first
+    # when anything was set since the last one: the outputs are those of the values set so
+    # far.  A failure there is silent (the values may be incomplete yet): exiting
+    # initialisation names it.
+    def enter_initialization_mode(self):
+        self._preview_due = True      # a read before any set shows the defaults' outputs
+
+    def _preview(self):
+        if self.__dict__.get("_preview_due") and not getattr(self, "_initialized", False):
+            self._preview_due, self._previewing = False, True
+            if not hasattr(self, "_t"):
+                self._t = 0.0
+            try:
+                self.setup()
+            except Exception:   # noqa: BLE001 - reported when initialisation ends
+                pass
+            finally:
+                self._previewing = False
+
+    def _changed(self):
+        if "_preview_due" in self.__dict__:
+            self._preview_due = True
+
+    def get_real(self, vrs):
+        self._preview()
+        return super().get_real(vrs)
+
+    def get_integer(self, vrs):
+        self._preview()
+        return super().get_integer(vrs)
+
+    def get_string(self, vrs):
+        self._preview()
+        return super().get_string(vrs)
+
+    def set_real(self, vrs, values):
+        self._changed()
+        return super().set_real(vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._changed()
+        return super().set_integer(vrs, values)
+
+    def set_string(self, vrs, values):
+        self._changed()
+        return super().set_string(vrs, values)
+
     # -- lifecycle -----------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._t = float(start_time or 0.0)
 
     def exit_initialization_mode(self):
+        self.__dict__.pop("_preview_due", None)
         if not hasattr(self, "_t"):  # a host that skipped setupExperiment starts at 0
             self._t = 0.0
         try:

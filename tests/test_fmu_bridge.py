@@ -1019,3 +1019,25 @@ def test_standard_input_timing_holds_or_extrapolates_the_forces_with_their_deriv
         assert words in b.messages(ERROR)[-1][1]
     assert b.get("error") == ""                                 # a refused call changes nothing
     b.step(t, h)
+
+
+def test_outputs_read_in_initialisation_mode_follow_the_parameters_set(make):
+    """Read in initialisation mode, before exitInitializationMode, the outputs are those of
+    the parameters and inputs set so far (initial = calculated, listed as initial unknowns;
+    none depends directly on an input once stepping)."""
+    b = make(1)
+    b._guard(b.fmu.setupExperiment, None, 0.0)
+    b._guard(b.fmu.enterInitializationMode)
+    b.initialised = True
+    assert b.get("length") == 25.0
+    b.set(spans="20 30 20", EI="5e10", rhoA="1e4", x_1=10.0, F_1=1e5)
+    assert b.get("length") == 70.0 and b.get("monitor_count") == 3
+    assert [b.get(f"monitor_x_{k}") for k in (1, 2, 3)] == [10.0, 35.0, 60.0]
+    assert b.get("udd_1") < 0 and b.get("u_1") == 0.0            # at rest, accelerating under the load
+    b._guard(b.fmu.exitInitializationMode)
+    assert b.get("length") == 70.0 and b.messages(WARNING) == []
+    md = b.md
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    assert all(v.initial == "calculated" and v.start is None for v in outputs)
+    assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
+    assert all(u.dependencies == [] for u in md.outputs)

@@ -191,7 +191,6 @@ def test_libcosim_runs_the_paper_crossing(crossing):
     assert mono.Dd > 1.4 and not mono.separations
 
 
-@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")   # numpy, in the diverging slaves
 def test_libcosim_diverging_on_rigid_contact_is_warned_naming_what_left_its_bounds(fmus, capfd):
     """Rigid contact with M1 = 50 t under libcosim's Jacobi exchange: the added-mass
     instability takes D_d to ~1e17 (measured), which once went by without a word.  Now the
@@ -602,3 +601,47 @@ def test_fmutool_check_finds_nothing(fmus):
         assert done.returncode == 0, out
         assert "This FMU seems to be compliant with FMI-2.0." in out and "No semantic error" in out, out
         assert not [line for line in out.splitlines() if line.startswith(("WARNING", "ERROR"))], out
+
+
+def test_libcosim_starts_from_the_initial_outputs_of_the_parameters_set(fmus, tmp_path):
+    """libcosim copies the outputs it reads in initialisation mode to the connected inputs:
+    with M1 = 50 t starting at x0 = 12.5 m the bridge's first step must carry
+    p_c = (M1 + M2) g = 1,471,500 N at 12.5 m (it once carried the default vehicle's
+    1,226,250 N at 0: a first-step deflection 4.2x off).  The same first step by hand
+    through fmpy, with those inputs set explicitly, gives the same deflection."""
+    from fmpy import extract
+    from master.fmi import Instance
+
+    sc = scenario(200)
+    weight = (5.0e4 + sc.vehicles[0].M2) * sc.g
+    cosim = libcosim_crossing(fmus, 200, vehicle=dict(M1=5.0e4, x0=12.5), bridge=dict(F_1=0.0, x_1=0.0))
+    bridge, _ = fmu_parameters(sc)
+    bridge.update(x_1=12.5, F_1=weight)
+    inst = Instance(str(fmus["VbiBridge"]), extract(str(fmus["VbiBridge"]), str(tmp_path / "b")), "bridge")
+    try:
+        inst.fmu.setupExperiment(startTime=0.0)
+        inst.set({k: v for k, v in bridge.items() if not k.endswith("_1")})
+        inst.fmu.enterInitializationMode()
+        inst.set({k: v for k, v in bridge.items() if k.endswith("_1")})
+        inst.initialised = True
+        inst.fmu.exitInitializationMode()
+        inst.step(0.0, cosim["h"])
+        w = inst.get(["w_1"])[0]
+    finally:
+        inst.close()
+    assert w < 0 and cosim["w_1"][0] == pytest.approx(w, rel=1e-12)
+
+
+def test_the_libcosim_example_runs_as_documented(crossing, capsys):
+    """examples/libcosim_pair.py (docs/other-tools.md) couples the pair in libcosim as written
+    and lands within the stated C h of the monolithic solver (same tyre and step)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("libcosim_pair", ROOT / "examples" / "libcosim_pair.py")
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    Dd = example.main(200)
+    cosim, mono = crossing(200)
+    assert "error '', flags {'implausible': 0}" in capsys.readouterr().out
+    assert Dd == pytest.approx(np.max(-cosim["w_1"]) / mono.static_w[0], rel=1e-12)   # the test's own coupling
+    assert abs(Dd - mono.Dd) <= 1.05 * ERROR_CONSTANT * cosim["h"]

@@ -142,7 +142,7 @@ def test_fmpy_validation_and_capabilities(fmu_path):
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     variables = {v.name: v for v in md.modelVariables}
     for name in OUTPUTS + ("in_contact", "error"):
-        assert variables[name].causality == "output" and variables[name].initial == "exact"
+        assert variables[name].causality == "output" and variables[name].initial == "calculated"
     for name in ("u", "ud", "udd", "mode", "P", "J"):
         assert variables[name].causality == "input"
     assert {v.name for v in md.modelVariables if v.causality == "input"} == {"u", "ud", "udd", "mode", "P", "J"}
@@ -792,3 +792,27 @@ def test_standard_input_timing_extrapolates_the_inputs_with_their_derivatives(ma
         want = np.array([float(np.ravel(getattr(state, n))[0]) for n in FIELDS])
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
     assert fmu.errors() == []
+
+
+def test_outputs_read_in_initialisation_mode_follow_the_parameters_set(unpacked):
+    """Outputs are initial = calculated and listed as initial unknowns: read in
+    initialisation mode (as libcosim does, to copy them to connected inputs) they are those
+    of the parameters and inputs set so far, not the start values of the defaults (which
+    once gave libcosim p_c = 1,226,250 N for a 50 t wheel instead of 1,471,500 N)."""
+    fmu = Vehicle_FMU(unpacked, "init-mode")
+    fmu.fmu.setupExperiment(startTime=0.0)
+    fmu.fmu.enterInitializationMode()
+    assert fmu.get("p_c")[0] == pytest.approx((2.5e4 + 1e5) * 9.81, rel=1e-15)     # the defaults
+    fmu.set(M1=5.0e4, x0=12.5, input_timing="end")
+    assert fmu.get("p_c", "x")[0] == pytest.approx(1471500.0, rel=1e-15)
+    assert fmu.get("x")[0] == 12.5
+    fmu.set(u=-2e-3, ud=0.01)                                   # the inputs too
+    assert list(fmu.get("y1", "y1d")) == [-2e-3, 0.01]
+    p_c = fmu.get("p_c")[0]                                     # + c ud: the body still, the wheel moving
+    assert p_c == pytest.approx(1471500.0 + 3e5 * 0.01, rel=1e-15)
+    fmu.set(M1=-1.0)                                            # a bad value: silent here ...
+    assert fmu.get("p_c")[0] == p_c
+    with pytest.raises(FMICallException):                       # ... named when it ends
+        fmu.fmu.exitInitializationMode()
+    assert "parameter 'M1' = -1.0" in fmu.error()
+    fmu.fmu.freeInstance()

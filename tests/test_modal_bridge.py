@@ -218,3 +218,25 @@ def test_compliance_is_the_response_of_the_step_to_its_end_forces(bridge, subste
     assert not C[:, 1, :].any() and C[:, :, 1].any() == (substeps > 1)
     assert not C[:, :, 3].any() and not C[:, 3, :].any()
     assert (C[0][[0, 0, 2], [0, 2, 2]] != 0).all()   # on the deck, and the entering wheel loaded it
+
+
+def test_surface_rates_are_the_time_derivatives_of_the_surface_under_a_moving_wheel(bridge):
+    """Eqs. (3)-(4) against differences in time: with the modal state moving as
+    q + qd t + qdd t^2/2 and the wheel as x0 + v t + a t^2/2, u' and u'' of ``surface`` are
+    the first and second time derivatives of u(t) = w(x(t), t) + r(x(t)) (central
+    differences, 1e-6 of their scale: the convective terms v w', 2 v w'_t, v^2 w'' + a w'
+    and the roughness's v r', v^2 r'' + a r' all count)."""
+    q, qd, qdd = moving_state(bridge, seed=5)
+    x0, v, a = np.array([7.3, 31.0]), np.array([24.0, 30.0]), np.array([1.5, -2.0])
+    u0, ud0, udd0 = bridge.surface(q, qd, qdd, x0, v, a)
+
+    def u_at(t):
+        return bridge.surface(q + qd * t + 0.5 * qdd * t * t, qd + qdd * t, qdd, travel(x0, v, a, t),
+                              v + a * t, a)[0]
+
+    dt = 1e-5
+    ud = (u_at(dt) - u_at(-dt)) / (2 * dt)
+    udd = (u_at(dt) - 2 * u_at(0.0) + u_at(-dt)) / dt**2
+    np.testing.assert_allclose(u_at(0.0), u0, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(ud, ud0, rtol=0, atol=1e-6 * np.abs(ud0).max())
+    np.testing.assert_allclose(udd, udd0, rtol=0, atol=1e-5 * np.abs(udd0).max())

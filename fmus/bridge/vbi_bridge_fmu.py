@@ -26,7 +26,7 @@ from fmus.support import (ERROR_ROW, MAX_SUBSTEPS, PLAUSIBLE_DEFLECTION, TIMING_
                           parse_floats)
 
 PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causality.output
-FIXED, CONT, DISC, EXACT = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete, Fmi2Initial.exact
+FIXED, CONT, DISC, CALCULATED = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete, Fmi2Initial.calculated
 
 # parameters: name, type, start, description (the roughness ones as vbi_kernels.bridge.roughness declares them)
 PARAMETERS = (
@@ -142,7 +142,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         def register_outputs(entries, lazy=False):   # (key, position in the group, name, description)
             read = self._read_lazy if lazy else self._read
             for key, k, name, text in entries:
-                self.register_variable(Real(name, causality=OUTPUT, variability=CONT, initial=EXACT, description=text,
+                self.register_variable(Real(name, causality=OUTPUT, variability=CONT, initial=CALCULATED, description=text,
                                             getter=lambda i=self._slices[key].start + k: read(i)))
 
         def entries(some):

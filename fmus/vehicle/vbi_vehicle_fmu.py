@@ -28,7 +28,7 @@ from fmus.support import (ERROR_ROW, MAX_SUBSTEPS, PLAUSIBLE_FORCE, TIMING_ROW, 
                           finite_outputs, problem)
 
 PARAM, INPUT, OUTPUT = Fmi2Causality.parameter, Fmi2Causality.input, Fmi2Causality.output
-EXACT = Fmi2Initial.exact
+CALCULATED = Fmi2Initial.calculated
 FIXED, CONT, DISC = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Variability.discrete
 
 INPUTS = ("u", "ud", "udd", "P")
@@ -101,7 +101,7 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         self.register_table(VARIABLES)
         self._last_step, self._sensitivity = None, np.zeros(len(SENSITIVITIES))
         for k, (name, unit, wrt) in enumerate(SENSITIVITIES):
-            self.register_variable(Real(name, causality=OUTPUT, variability=CONT, initial=EXACT,
+            self.register_variable(Real(name, causality=OUTPUT, variability=CONT, initial=CALCULATED,
                                         getter=lambda k=k: self._read_sensitivity(k),
                                         description=f"dp_c/d{wrt}: the end-of-step contact force per unit "
                                                     f"end-of-step {wrt} over the last step; 0 before the first "
