@@ -1041,3 +1041,22 @@ def test_outputs_read_in_initialisation_mode_follow_the_parameters_set(make):
     assert all(v.initial == "calculated" and v.start is None for v in outputs)
     assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
     assert all(u.dependencies == [] for u in md.outputs)
+
+
+def test_the_default_experiment_shows_the_span_under_a_suddenly_applied_load(built):
+    """Run as a tool runs an FMU it knows nothing about (fmpy.simulate_fmu, no inputs, no
+    start values): the default vehicle's axle load stands at the middle of the default 25 m
+    span from t = 0, the span at rest.  Its mid-span deflection swings between about 0 and
+    twice the static W L^3 / (48 EI) (a load applied suddenly), with the first mode's period
+    2 pi / omega_1 (omega_1 = (pi / L)^2 sqrt(EI / rhoA)), over the 0.5 s of the default
+    experiment."""
+    from fmpy import simulate_fmu
+
+    result = simulate_fmu(str(built[1]), output=["w_1"])
+    t, w = result["time"], result["w_1"]
+    assert t[-1] == pytest.approx(0.5)
+    static = 1226250.0 * SPAN**3 / (48.0 * EI)
+    assert -w.min() / static == pytest.approx(2.0, abs=0.1) and w.max() <= 0.1 * static
+    period = 2 * np.pi / ((np.pi / SPAN) ** 2 * np.sqrt(EI / RHOA))
+    first = t[np.argmin(w[t < 0.75 * period])]                 # the first trough, half a period in
+    assert first == pytest.approx(period / 2, rel=0.05)

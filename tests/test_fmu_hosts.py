@@ -244,6 +244,11 @@ def test_libcosim_coupling_error_is_first_order(crossing):
 
 # -- 2. the ecos CLI -----------------------------------------------------------------------
 HALF_UNIT = 0.5e-6 * (1 + 1e-9)   # ecos prints Reals with %f: rounding to 6 decimals
+# ecos 0.7.2 running the coupled pair from an SSP sometimes aborts in its own teardown, after
+# "Terminated." and a complete CSV ("corrupted double-linked list", SIGABRT): measured 1 to 2
+# runs in 6, at this session's start revision as well.  A run counts only with exit code 0;
+# such an abort is run again, up to this many times in all (docs/pitfalls.md).
+ECOS_ATTEMPTS = 3
 HINT_SIGSEGV = ("ecos died with SIGSEGV.  Known cause: a pythonfmu 0.7.0 FMU that imports "
                 "scipy.interpolate at module level crashes the "
                 "embedded interpreter in Py_FinalizeEx when ecos unloads it, after the CSV is "
@@ -264,8 +269,12 @@ class Ecos:
                "-l", "debug", "--debugLogging"]   # FMU messages appear only with both
         if target.suffix == ".ssp":
             cmd += ["--parameterSet", "initialValues"]
-        proc = subprocess.run(cmd, cwd=target.parent, env=self.env, capture_output=True, text=True, timeout=300)
-        log = proc.stdout + proc.stderr
+        for _ in range(ECOS_ATTEMPTS):
+            proc = subprocess.run(cmd, cwd=target.parent, env=self.env, capture_output=True, text=True, timeout=300)
+            log = proc.stdout + proc.stderr
+            if not (proc.returncode == -6 and "Terminated." in proc.stdout):
+                break
+            csv.unlink(missing_ok=True)    # aborted in its own teardown, after a whole run: again
         assert proc.returncode == 0, (f"ecos exit code {proc.returncode}"
                                       + (f"\n{HINT_SIGSEGV}" if proc.returncode in (-11, 139) else "")
                                       + f"\n{log[-2000:]}")

@@ -46,9 +46,14 @@ PARAMETERS = (
     ("monitor_positions", String, "", "extra monitor positions (m), after the mid-span of every span"),
 )
 # Real inputs and outputs, _i per axle, _k per monitor slot, _j per mode: name, unit, meaning
-INPUTS = (("x", "m", "position at the start of the step"), ("v", "m/s", "horizontal speed at the start of the step"),
-          ("a", "m/s2", "horizontal acceleration during the step"),
-          ("F", "N", "upward force of the deck on the wheel at the end of the step"))
+# (name, unit, meaning, start): the starts make the default experiment a response, the
+# default vehicle's axle load (M1 + M2) g standing at the default span's middle from t = 0
+# (a host that sets no input holds them: a moving axle needs a master moving x)
+INPUTS = (("x", "m", "position at the start of the step", 12.5),
+          ("v", "m/s", "horizontal speed at the start of the step", 0.0),
+          ("a", "m/s2", "horizontal acceleration during the step", 0.0),
+          ("F", "N", "upward force of the deck on the wheel, at the step start (input_timing = start) or end",
+           1226250.0))
 AXLE_OUTPUTS = (("u", "m", "deck surface w + r under the axle (eq. 2)"), ("ud", "m/s", "its total rate (eq. 3)"),
                 ("udd", "m/s2", "its total acceleration (eq. 4)"),
                 ("mobility", "1/kg", "sum of Phi_j(x)^2 / m_j under the axle"))
@@ -91,7 +96,9 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
     author = "vbi-cosim"
     description = ("Modal multi-span bridge under moving wheel forces (Cheng et al. 1999, eqs. 26-33); "
                    "outputs the deck surface under each axle (eqs. 2-4) and monitor deflections/moments")
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.2, step_size=0.001)
+    # with the default inputs: the span's vibration under a load applied at t = 0, about
+    # three periods of its first mode
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.5, step_size=0.001)
     # built in setup(), never mutated afterwards: rollback shares them instead of copying
     SHARED_STATE = frozenset({"_bridge", "_static", "_W", "_slices", "_out_names"})
 
@@ -108,8 +115,8 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         self._t, self._initialized = 0.0, False
         self.register_table((name, PARAM, FIXED, kind, start, None, text) for name, kind, start, text in PARAMETERS)
         for i in range(1, self.n_axles + 1):
-            for name, unit, what in INPUTS:
-                setattr(self, f"{name}_{i}", 0.0)
+            for name, unit, what, start in INPUTS:
+                setattr(self, f"{name}_{i}", start)
                 self.register_variable(Real(f"{name}_{i}", causality=INPUT, variability=CONT,
                                             description=f"axle {i}: {what} ({unit})"))
         # Real outputs live in one array (rollback copies one array, not hundreds of
