@@ -191,7 +191,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
     def advance(self, t, h):
         """One communication step of length h (s) in ``substeps`` equal steps, after the
         impulses J at its start (the axles at x0 on the deck)."""
-        x0, v0, a0, _ = self._inputs()
+        x0, v0, a0 = np.array(finite_inputs(self, self._input_names[:3 * self.n_axles])).reshape(3, self.n_axles)
         F0, F1 = self.input_ends(self._force_names, self._F_prev, h)
         qd = self._bridge.impulse(self._qd, x0, self._impulses())
         q, qd, qdd = self._bridge.advance(h, self._q, qd, self._qdd, x0, v0, a0, F0, F1, self._substeps)
@@ -231,7 +231,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         return bridge, StaticReference(beam, slot_x), W, slot_x, int(self.substeps)
 
     def _inputs(self):
-        """x, v, a (step start), F (step end) as arrays (N,); ValueError naming a non-finite one."""
+        """x, v, a, F as arrays (N,), as set (initialisation); ValueError naming a non-finite one."""
         return tuple(np.array(finite_inputs(self, self._input_names)).reshape(4, self.n_axles))
 
     def _impulses(self):
@@ -262,11 +262,12 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         PLAUSIBLE_DEFLECTION of the longest span (the forces: the vehicle FMU's check)."""
         out, sl, n_mon = self._out, self._slices, len(self._slot_x)
         limit = PLAUSIBLE_DEFLECTION * max(self._bridge.modes.beam.spans)
-        deflections = [(f"w_{k + 1}", out[sl["w"]][k]) for k in range(n_mon)] + \
-                      [(f"u_{i + 1}", out[sl["u"]][i]) for i in range(self.n_axles)]
-        name, worst = max(deflections, key=lambda item: abs(item[1]))
+        deflections = np.concatenate([out[sl["w"]][:n_mon], out[sl["u"]]])
+        k = int(np.argmax(np.abs(deflections)))
+        worst = float(deflections[k])
         self.implausible = int(abs(worst) > limit)
-        if abs(worst) > limit:
+        if self.implausible:
+            name = f"w_{k + 1}" if k < n_mon else f"u_{k - n_mon + 1}"
             self.hold_warning("deflection", f"t = {t:.9g} s: {name} = {worst:.6g} m, beyond {PLAUSIBLE_DEFLECTION:g} "
                               f"of the longest span ({limit:.6g} m): the coupling has probably diverged; the output "
                               "'implausible' flags every such step (this is logged once)")
