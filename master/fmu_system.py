@@ -139,6 +139,10 @@ class CosimSystem:
         self.scenario = scenario
         self.fleet, self.speed, self.g = scenario.fleet(), scenario.speed, scenario.g
         self.weight = self.fleet.weight(self.g)
+        # one axle and one body DOF per 2-DOF vehicle (the vehicle FMU's)
+        self.vehicle_of, self.axle_of = np.arange(self.fleet.n), np.zeros(self.fleet.n, int)
+        self.bodies_of = tuple(np.array([s]) for s in range(self.fleet.n))
+        self.body_labels = tuple((s, "z0") for s in range(self.fleet.n))   # as LinearVehicle.from_vehicle
         self.tyre = scenario.tyre if scenario.contact == "compliant" else None
         self.h_macro = scenario.crossing_time / scenario.steps
 
@@ -336,7 +340,7 @@ class CosimSystem:
         wheels, J = self._plastic_impulses(state, s)
         impulses = np.zeros(self.fleet.n)
         impulses[wheels] = J
-        return self.advance(state.with_vehicle(s, mode=CONTACT, pulse=None), 0.0, impulses)
+        return self.advance(state.with_axle(s, mode=CONTACT, pulse=None), 0.0, impulses)
 
     def initial_state(self) -> CosimState:
         N = self.fleet.n

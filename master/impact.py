@@ -228,14 +228,17 @@ def recontact_criteria(y1: float, u: float, s: ImpactSettings, slack: float = 1e
     return abs(y1 - u) <= s.zeta4
 
 
-def plastic_impulses(mobility, M1, approach: float) -> np.ndarray:
-    """The impulses (N s, up on each wheel, down on the deck) of a perfectly plastic impact of
-    the first of the wheels: its approach velocity (deck minus wheel, m/s) is closed while
+def plastic_impulses(mobility, own, approach: float) -> np.ndarray:
+    """The impulses (N s, up on each axle, down on the deck) of a perfectly plastic impact of
+    the first of the axles: its approach velocity (deck minus axle, m/s) is closed while
     the others, in contact, stay on the deck (docs/readings.md, Impact).
 
-    mobility : (n, n) impulse mobility of the bare deck between the wheel points (1/kg),
-        the bridge FMU's ``mobility_i_l``; M1 : (n,) the wheels' masses (kg).
+    mobility : (n, n) impulse mobility of the bare deck between the axle points (1/kg),
+        the bridge FMU's ``mobility_i_l``; own : (n, n) the vehicles' own, E^T M^-1 E within
+        each vehicle and 0 between vehicles (1/kg), or (n,) the wheel masses M1 (kg) of
+        2-DOF vehicles, whose own mobility is diag(1/M1).
     """
-    target = np.zeros(len(M1))
+    own = np.asarray(own, dtype=float)
+    target = np.zeros(len(own))
     target[0] = approach
-    return np.linalg.solve(np.diag(1.0 / np.asarray(M1, dtype=float)) + mobility, target)
+    return np.linalg.solve((np.diag(1.0 / own) if own.ndim == 1 else own) + mobility, target)

@@ -1,18 +1,23 @@
 """The discrete coupled equations that both solvers satisfy.
 
 One step couples the modal bridge (``vbi_kernels.bridge.modal``) and the vehicles
-(``vbi_kernels.vehicle.model``), each advanced by the same Stepper, through the wheel forces F_s:
+(``vbi_kernels.vehicle.linear_phases``, one ``LinearVehicle`` each: the paper's 2-DOF
+vehicle is one with a body and an axle), each advanced by the same Stepper, through the
+axle forces F_a:
 
-* the bridge sees F_s varying linearly over the step (so at Wilson's collocation time
+* the bridge sees F_a varying linearly over the step (so at Wilson's collocation time
   F_tau = F_0 + theta (F_1 - F_0));
-* a wheel in contact rides the surface, u_tau = u_0 + theta (u_1 - u_0) likewise, and
-  returns p_c = (M1+M2) g + M1 u'' + M2 y2'' at the end of the step (eq. 1);
-* the step is consistent when F_1 = p_c for every wheel in contact.
+* an axle in contact rides the surface, u_tau = u_0 + theta (u_1 - u_0) likewise, and the
+  vehicle's step returns its contact force p at the end (eq. 1 for the quarter car);
+* the step is consistent when F_1 = p for every axle in contact.
 
 Each step is affine in F_1, so the monolithic solver evaluates it once with batch columns
-(F_1 = 0 and one column per wheel) and solves the interface exactly; the co-simulation
-master solves the same equations by iteration through the FMUs.  Wheels in flight carry no
-force; a wheel in the impact phase carries the prescribed pulse.
+(F_1 = 0 and one column per axle force) and solves the interface exactly; the co-simulation
+master solves the same equations by iteration through the FMUs.  Axles in flight carry no
+force; an axle in the impact phase carries the prescribed pulse.  An axle of a vehicle
+that is partly on the bridge rides the rigid flat road before and after it (held at 0,
+its road force kept in F); a vehicle wholly off the bridge is not stepped (docs/vehicles.md,
+Entry and exit).
 """
 from __future__ import annotations
 
@@ -23,7 +28,10 @@ import numpy as np
 from fmus.build import DECK_POINTS
 from vbi_kernels.bridge.modal import ModalBridge
 from vbi_kernels.bridge.static import StaticReference
-from vbi_kernels.vehicle.phases import WheelState, contact_step, free_step
+from vbi_kernels.vehicle.linear import LinearFleet
+from vbi_kernels.vehicle.linear_impact import apply_impulses, vehicle_mobility
+from vbi_kernels.vehicle.linear_phases import LinearState, phase_step
+from vbi_kernels.vehicle.phases import CONTACT as HELD, IMPACT as DRIVEN, Inputs
 from vbi_kernels.vehicle.tyre import tyre_force
 
 from .crossing import Crossing
@@ -34,22 +42,31 @@ __all__ = ["CoupledSystem"]
 
 
 MAX_NEWTON, NEWTON_TOL = 50, 1e-12
-MOTION = ("y1", "y1d", "y1dd", "y2", "y2d", "y2dd")   # State's wheel and body motion
+AXLE_MOTION, BODY_MOTION = ("y1", "y1d", "y1dd"), ("y2", "y2d", "y2dd")
 
 
 class CoupledSystem:
     """Bridge, fleet and speed law with the step of the coupled equations: the monolithic
     implementation of the System protocol (system.py)."""
 
-    def __init__(self, bridge: ModalBridge, fleet, speed, g: float, tyre=None):
-        """``tyre``: a vbi_kernels.vehicle.tyre.Tyre for compliant contact, None for rigid contact."""
+    def __init__(self, bridge: ModalBridge, fleet: LinearFleet, speed, g: float, tyre=None):
+        """``fleet``: a LinearFleet (or the vehicles to make one); ``tyre``: a
+        vbi_kernels.vehicle.tyre.Tyre for compliant contact, None for rigid contact."""
+        fleet = fleet if isinstance(fleet, LinearFleet) else LinearFleet(tuple(fleet))
         self.bridge, self.fleet, self.speed, self.g, self.tyre = bridge, fleet, speed, g, tyre
         self.stepper = bridge.stepper
         self.weight = fleet.weight(g)
+        self.vehicle_of, self.axle_of = fleet.vehicle_of, fleet.local
+        self.bodies_of = tuple(np.arange(fleet.n_bodies)[fleet.bodies[j]] for j in fleet.vehicle_of)
+        self.body_labels = tuple((j, v.labels[d]) for j, v in enumerate(fleet.vehicles) for d in v.body_dofs)
         self.crossing = Crossing(speed, fleet.offset, bridge.modes.beam.length)
         self.t_enter, self.t_leave = self.crossing.t_enter, self.crossing.t_leave
         self.static = StaticReference(bridge.modes.beam, bridge.monitors)
         self.deck_points = np.linspace(0.0, self.length, DECK_POINTS)
+        self._axle_mass = fleet.axle_masses()
+        self._vehicle_mobility = [vehicle_mobility(v) for v in fleet.vehicles]
+        # the vehicles in groups of equal matrices, stepped together in one batch
+        self._kinds = [np.flatnonzero(np.array(fleet.kind) == k) for k in sorted(set(fleet.kind))]
 
     # -- what the solver loop and the recorder read (the co-simulation system has the same) --
     @property
@@ -84,53 +101,72 @@ class CoupledSystem:
                                          after.t - t0, self.weight)
 
     def kinetic_energy(self, state: State) -> float:
-        """Bridge plus the wheels on or over it (J)."""
-        return self.bridge.kinetic_energy(state.qd) + state.wheel_energy(self.fleet.M1)
-
-    def plastic(self, state: State, s: int) -> State:
-        """The state just after a perfectly plastic impact of wheel s, the wheel back on the
-        deck: the velocity jumps, then the re-attach instant."""
-        J, wheels, dqd = self.plastic_impulses(state, s)
-        y1d = state.y1d.copy()
-        y1d[wheels] += J / self.fleet.M1[wheels]
-        kicked = replace(state, qd=state.qd + dqd, y1d=y1d)
-        return self.instant(kicked.with_vehicle(s, mode=CONTACT, pulse=None))
-
-    def plastic_impulse(self, state: State, s: int) -> float:
-        """The impulse (N s) of a perfectly plastic impact of wheel s."""
-        return float(self.plastic_impulses(state, s)[0][0])
+        """Bridge plus the unsprung masses on or over it (J)."""
+        return self.bridge.kinetic_energy(state.qd) + state.wheel_energy(self._axle_mass)
 
     # -- kinematics -------------------------------------------------------------------
     def positions(self, t) -> np.ndarray:
+        """Axle positions along the bridge at time t (m)."""
         return self.crossing.positions(t)
 
     def initial_state(self) -> State:
-        n, N = self.bridge.n, self.fleet.n
-        zn, zN = np.zeros(n), np.zeros(N)
-        return State(0.0, zn, zn, zn, *(zN,) * 9, np.full(N, AHEAD), (None,) * N)
+        n, N, B = self.bridge.n, self.fleet.n_axles, self.fleet.n_bodies
+        zn, zN, zB = np.zeros(n), np.zeros(N), np.zeros(B)
+        return State(0.0, zn, zn, zn, zN, zN, zN, zB, zB, zB, zN, zN, zN, np.full(N, AHEAD), (None,) * N)
 
     def kinematic_times(self) -> np.ndarray:
-        """Sorted entry and exit times of all vehicles (s)."""
+        """Sorted entry and exit times of all axles (s)."""
         return self.crossing.kinematic_times()
 
+    def _moving(self, mode) -> list:
+        """The vehicles that are stepped: not wholly ahead of the bridge nor wholly past it."""
+        return [j for j, ax in enumerate(self.fleet.axles)
+                if not (np.all(mode[ax] == AHEAD) or np.all(mode[ax] == GONE))]
+
     def enter_and_leave(self, state: State, tol: float) -> State:
-        """Vehicles reaching the bridge at ``state.t`` come on in static equilibrium, wheel on
-        the deck; those reaching its far end leave it.  An instant (see ``instant``) if anything changed."""
+        """Axles reaching the bridge at ``state.t`` come onto the deck, those reaching its
+        far end onto the flat road beyond; an instant (see ``instant``) if anything changed.
+
+        A vehicle's first axle finds it at rest: it comes on in static equilibrium relative
+        to the deck (the axle at u, the bodies where they rest on it, every axle with its
+        static load).  An axle of a vehicle already moving keeps its road force and is put
+        at u; in rigid contact the instant then gives it the deck's velocity u' (for an
+        assembled vehicle over a support that is the perfectly plastic impact of the axle:
+        docs/vehicles.md, Entry and exit).  A vehicle whose last axle leaves is no longer
+        stepped, its forces 0."""
         t = state.t
         entering, leaving = self.crossing.arrivals(state, tol)
         if not (len(entering) or len(leaving)):
             return state
+        fleet = self.fleet
         mode, F = state.mode.copy(), state.F.copy()
         y1, y2, y2d = state.y1.copy(), state.y2.copy(), state.y2d.copy()
         if len(entering):
             u = self.bridge.surface(state.q, state.qd, state.qdd, self.positions(t)[entering],
                                     self.speed.speed(t), self.speed.acceleration(t))[0]
-            # the wheel force starts from the axle load it carried on the approach (an FMU
-            # master passes it on to the bridge, which ignores forces off the deck)
-            mode[entering], F[entering] = (CONTACT if self.tyre is None else TYRE), self.weight[entering]
-            y1[entering], y2[entering], y2d[entering] = u, u, 0.0
-        mode[leaving], F[leaving] = GONE, 0.0
+            for j in np.unique(self.vehicle_of[entering]):
+                ax, body = fleet.axles[j], fleet.bodies[j]
+                mine = self.vehicle_of[entering] == j
+                if np.all(mode[ax] == AHEAD):      # at rest on the approach: its static loads
+                    F[ax] = self.weight[ax]
+                    y = y1[ax].copy()
+                    y[self.axle_of[entering[mine]]] = u[mine]
+                    y2[body], y2d[body] = self._rest_on(j, y), 0.0
+                y1[entering[mine]] = u[mine]
+            mode[entering] = CONTACT if self.tyre is None else TYRE
+        mode[leaving] = GONE
+        for j in np.unique(self.vehicle_of[leaving]):
+            if np.all(mode[fleet.axles[j]] == GONE):
+                F[fleet.axles[j]] = 0.0
         return self.instant(replace(state, mode=mode, F=F, y1=y1, y2=y2, y2d=y2d))
+
+    def _rest_on(self, j, y):
+        """The body DOFs of vehicle j resting unstretched on its axles at y (K_bb q_b = -K_ba y)."""
+        v = self.fleet.vehicles[j]
+        bodies, axles = list(v.body_dofs), list(v.axle_dofs)
+        if len(bodies) == 1 and len(axles) == 1:     # the quarter car: the body lifts with the wheel
+            return y.copy()
+        return -np.linalg.solve(v.K[np.ix_(bodies, bodies)], v.K[np.ix_(bodies, axles)] @ y)
 
     def instant(self, state: State) -> State:
         """The state at the instant ``state.t`` after a switch: the limit of a vanishing step
@@ -139,41 +175,46 @@ class CoupledSystem:
 
     # -- the step ------------------------------------------------------------------------
     def advance(self, state: State, h: float) -> State:
-        """Advance by ``h`` (s) with the vehicles' modes fixed; ``h = 0`` is an instant."""
-        st, theta = self.stepper, self.stepper.theta
+        """Advance by ``h`` (s) with the axles' modes fixed; ``h = 0`` is an instant."""
+        st = self.stepper
         t0, t1 = state.t, state.t + h
         mode = state.mode
-        C = np.flatnonzero(mode == CONTACT)          # rigid contact: y1 = u
-        T = np.flatnonzero(mode == TYRE)             # compliant contact: wheel on its tyre
+        C = np.flatnonzero(mode == CONTACT)          # rigid contact: y = u
+        T = np.flatnonzero(mode == TYRE)             # compliant contact: the axle on its tyre
         A = np.flatnonzero((mode == FLIGHT) | (mode == IMPACT))   # off the deck: P = 0 or the pulse
-        X = np.concatenate([C, T])                   # wheels whose force is an unknown
-        # a wheel's force goes linearly from its value at the start to the end's, also a
-        # wheel leaving the deck (from the p_c it had there to 0, as the FMUs see it)
+        X = np.concatenate([C, T])                   # axles whose force is an unknown
+        # an axle's force goes linearly from its value at the start to the end's, also one
+        # leaving the deck (from the p it had there to 0, as the FMUs see it)
         loaded = np.concatenate([X, A])
         nC, nX = len(C), len(X)
 
-        # Batch columns: F_1 = 0, then each unknown wheel force in turn set to its axle load;
+        # Batch columns: F_1 = 0, then each unknown axle force in turn set to its static load;
         # the step is affine in F_1, so the columns give it exactly.
         scale = self.weight[X]
         F1 = np.zeros((len(loaded), 1 + nX))
         F1[:nX, 1:] = np.diag(scale)
         P1 = np.array([state.pulses[s](t1) if mode[s] == IMPACT else 0.0 for s in A])
         F1[nX:, :] = P1[:, None]
-        # ModalBridge.advance with one sub-step, the loaded wheels' positions from the speed
+        # ModalBridge.advance with one sub-step, the loaded axles' positions from the speed
         # law itself (advance's x0 + v0 s + a0 s^2/2 rounds differently: located events move)
-        x_tau = self.positions(t0 + theta * h)[loaded]
+        x_tau = self.positions(t0 + st.theta * h)[loaded]
         F_tau = st.at_collocation(state.F[loaded][:, None], F1)
         q, qd, qdd = self.bridge.step(h, state.q[:, None], state.qd[:, None], state.qdd[:, None], x_tau, F_tau)
-
         x1, v1, a1 = self.positions(t1), self.speed.speed(t1), self.speed.acceleration(t1)
-        u, ud, udd = self.bridge.surface(q, qd, qdd, x1[X], v1, a1)
-        # the wheels in contact ride the surface from their start state (phases.contact_step),
-        # the tyre wheels carry their force linear to the unknown F_1 (phases.free_step)
-        wc = contact_step(st, h, self.fleet.take(C), self._wheels(state, C, True), u[:nC], ud[:nC], udd[:nC], self.g)
-        cols = dict(q=q, qd=qd, qdd=qdd, u=u, ud=ud, udd=udd, y2=wc.y2, y2d=wc.y2d, y2dd=wc.y2dd, pc=wc.p_c)
-        if len(T):
-            wt = free_step(st, h, self.fleet.take(T), self._wheels(state, T, True), F1[nC:nX], self.g)
-            cols.update({"T" + name: getattr(wt, name) for name in MOTION})
+        u, ud, udd = self.bridge.surface(q, qd, qdd, x1[loaded], v1, a1)
+
+        # the vehicles: axles in contact ride the surface, the others carry their force (the
+        # tyres' as unknown columns), the axles off the bridge ride the flat road
+        width = F1.shape[1]
+        n_axles = self.fleet.n_axles
+        ends = np.zeros((4, n_axles, width))
+        for k, arr in enumerate((u, ud, udd)):
+            ends[k][C] = arr[:nC]
+        ends[3][T], ends[3][A] = F1[nC:nX], F1[nX:]
+        phases = np.full(n_axles, HELD)
+        phases[T], phases[A] = DRIVEN, DRIVEN
+        vehicles = self._vehicle_columns(state, h, phases, ends, width)
+        cols = dict(q=q, qd=qd, qdd=qdd, u=u, ud=ud, **vehicles)
         F_x = self._interface(cols, C, T, scale)
         if nX:
             weights = F_x / scale
@@ -187,29 +228,54 @@ class CoupledSystem:
                 return arr[..., 0]
 
         out = {k: combine(v) for k, v in cols.items()}
-        new = {name: getattr(state, name).copy() for name in MOTION + ("u", "ud", "F")}
-        new["u"][X], new["ud"][X] = out["u"], out["ud"]
-        new["y1"][C], new["y1d"][C], new["y1dd"][C] = out["u"][:nC], out["ud"][:nC], out["udd"][:nC]
-        new["y2"][C], new["y2d"][C], new["y2dd"][C] = out["y2"], out["y2d"], out["y2dd"]
-        for name in MOTION if len(T) else ():
-            new[name][T] = out["T" + name]
+        new = dict(u=state.u.copy(), ud=state.ud.copy(), F=out["F"])
+        new["u"][loaded], new["ud"][loaded] = out["u"], out["ud"]
         new["F"][X] = F_x
-
-        if len(A):  # wheels off the deck: flight (P = 0) or the impact pulse
-            wa = free_step(st, h, self.fleet.take(A), self._wheels(state, A), P1, self.g)
-            for name in MOTION:
-                new[name][A] = getattr(wa, name)
-            new["u"][A], new["ud"][A], _ = self.bridge.surface(out["q"], out["qd"], out["qdd"], x1[A], v1, a1)
-            new["F"][A] = wa.p_c
+        for name in AXLE_MOTION + BODY_MOTION:
+            new[name] = out[name]
         return replace(state, t=t1, q=out["q"], qd=out["qd"], qdd=out["qdd"], **new)
 
+    def _vehicle_columns(self, state, h, phases, ends, width):
+        """Every moving vehicle's step in each batch column (``phases``, ``ends``: each
+        axle's phase and end inputs u, u', u'', P); the vehicles of one kind and the same
+        phases in one call.  The others keep their state.  Returns the fleet's arrays
+        (axle motion y1.., body motion y2.., forces F), each (rows, width)."""
+        fleet = self.fleet
+        out = {name: np.repeat(getattr(state, name)[:, None], width, axis=1)
+               for name in AXLE_MOTION + BODY_MOTION + ("F",)}
+        moving = set(self._moving(state.mode))
+        for kind in self._kinds:
+            groups = {}
+            for j in kind:
+                if j in moving:
+                    groups.setdefault(tuple(phases[fleet.axles[j]]), []).append(j)
+            for codes, js in groups.items():
+                vehicle = fleet.vehicles[js[0]]
+                start = LinearState(*(self._stack(js, [fleet.dofs(j, getattr(state, a), getattr(state, b))
+                                                       for j in js], width)
+                                      for a, b in zip(AXLE_MOTION, BODY_MOTION)),
+                                    self._stack(js, [state.F[fleet.axles[j]] for j in js], width))
+                inputs = Inputs(*(np.concatenate([e[fleet.axles[j]] for j in js], axis=1) for e in ends))
+                end = phase_step(self.stepper, h, vehicle, np.array(codes), start, inputs, self.g)
+                for i, j in enumerate(js):
+                    part = slice(i * width, (i + 1) * width)
+                    for a, b, arr in zip(AXLE_MOTION, BODY_MOTION, (end.q, end.qd, end.qdd)):
+                        out[a][fleet.axles[j]], out[b][fleet.bodies[j]] = fleet.split(j, arr[:, part])
+                    out["F"][fleet.axles[j]] = end.p[:, part]
+        return out
+
+    @staticmethod
+    def _stack(js, arrays, width):
+        """Per-vehicle vectors as one batch, each repeated over the ``width`` columns."""
+        return np.concatenate([np.repeat(a[:, None], width, axis=1) for a in arrays], axis=1)
+
     def _interface(self, cols, C, T, scale):
-        """Solve F_1 = p_c(F_1) (rigid, eq. 1) and F_1 = tyre force (compliant) from the
-        batch columns: directly when all wheels are rigid, else by Newton's method."""
+        """Solve F_1 = p(F_1) (rigid, eq. 1) and F_1 = tyre force (compliant) from the
+        batch columns: directly when all axles are rigid, else by Newton's method."""
         nC, nX = len(C), len(C) + len(T)
         if nX == 0:
             return np.zeros(0)
-        pc = cols["pc"]                       # eq. 1 of each column (phases.contact_step)
+        pc = cols["F"][C]                     # each column's contact force (linear_phases)
 
         def affine(arr):                      # value at F = 0 and d(value)/dF
             arr = np.broadcast_to(arr, arr.shape[:-1] + (1 + nX,))
@@ -219,8 +285,8 @@ class CoupledSystem:
         if not len(T):
             return np.linalg.solve(np.eye(nC) - dpc, pc0)
 
-        e0, de = affine(cols["u"][nC:] - cols["Ty1"])
-        ed0, ded = affine(cols["ud"][nC:] - cols["Ty1d"])
+        e0, de = affine(cols["u"][nC:nX] - cols["y1"][T])
+        ed0, ded = affine(cols["ud"][nC:nX] - cols["y1d"][T])
         weight_t = self.weight[T]
         F = np.concatenate([pc0, weight_t])
         for _ in range(MAX_NEWTON):
@@ -234,22 +300,51 @@ class CoupledSystem:
         raise RuntimeError(f"tyre contact forces did not converge in {MAX_NEWTON} Newton iterations "
                            f"(residual {np.max(np.abs(residual)):.3g} N)")
 
-    @staticmethod
-    def _wheels(state: State, idx, column=False) -> WheelState:
-        """The wheels ``idx`` of ``state`` (their force F as p_c), with one batch column if ``column``."""
-        return WheelState(*(getattr(state, name)[idx][:, None] if column else getattr(state, name)[idx]
-                            for name in MOTION + ("F",)))
-
     # -- impacts -----------------------------------------------------------------------
     def plastic_impulses(self, state: State, s: int):
-        """Perfectly plastic impact of wheel ``s`` on the deck (docs/readings.md, Impact).
+        """Perfectly plastic impact of axle ``s`` on the deck (docs/vehicles-impact.md).
 
-        Impulse J_s (up on the wheel, down on the deck) closes the approach velocity; wheels
-        already in contact take reaction impulses that keep them on the deck.  Returns
-        (impulses (1 + nC,), wheel indices, modal velocity change (n,)).
-        """
-        wheels = np.concatenate([[s], np.flatnonzero(state.mode == CONTACT)])
-        phi = self.bridge.modes.shapes(self.positions(state.t)[wheels], (0,))[0]
-        J = plastic_impulses(phi.T @ (phi / self.bridge.modes.mass[:, None]), self.fleet.M1[wheels],
-                             state.ud[s] - state.y1d[s])
-        return J, wheels, -(phi @ J) / self.bridge.modes.mass
+        Impulse J_s (up on the axle, down on the deck) closes its approach velocity; the
+        axles in contact take reaction impulses that keep them on the deck, and those of
+        moving vehicles on the flat road (a rigid road: no deck mobility) on the road.  The
+        axles couple through the deck's mobility and, within a vehicle, through its own
+        (E^T M^-1 E: none for a diagonal M).  Returns (impulses, axle indices, modal
+        velocity change (n,))."""
+        mode = state.mode
+        moving = np.zeros(len(mode), bool)
+        for j in self._moving(mode):
+            moving[self.fleet.axles[j]] = True
+        road = np.flatnonzero(moving & ((mode == AHEAD) | (mode == GONE)))
+        deck = np.concatenate([[s], np.flatnonzero(mode == CONTACT)]).astype(int)
+        axles = np.concatenate([deck, road]).astype(int)
+        phi = self.bridge.modes.shapes(self.positions(state.t)[deck], (0,))[0]
+        mobility = np.zeros((len(axles), len(axles)))
+        mobility[:len(deck), :len(deck)] = phi.T @ (phi / self.bridge.modes.mass[:, None])
+        own = np.zeros_like(mobility)
+        for i, a in enumerate(axles):
+            for k, b in enumerate(axles):
+                if self.vehicle_of[a] == self.vehicle_of[b]:
+                    own[i, k] = self._vehicle_mobility[self.vehicle_of[a]][self.axle_of[a], self.axle_of[b]]
+        J = plastic_impulses(mobility, own, state.ud[s] - state.y1d[s])
+        return J, axles, -(phi @ J[:len(deck)]) / self.bridge.modes.mass
+
+    def plastic_impulse(self, state: State, s: int) -> float:
+        """The impulse (N s) of a perfectly plastic impact of axle s."""
+        return float(self.plastic_impulses(state, s)[0][0])
+
+    def plastic(self, state: State, s: int) -> State:
+        """The state just after a perfectly plastic impact of axle s, back on the deck: the
+        velocities jump, then the re-attach instant."""
+        J, axles, dqd = self.plastic_impulses(state, s)
+        fleet = self.fleet
+        y1d, y2d = state.y1d.copy(), state.y2d.copy()
+        for j in np.unique(self.vehicle_of[axles]):
+            impulses = np.zeros(fleet.vehicles[j].n_axles)
+            mine = self.vehicle_of[axles] == j
+            impulses[self.axle_of[axles[mine]]] = J[mine]
+            zero = np.zeros(fleet.vehicles[j].n_dofs)
+            kicked = apply_impulses(fleet.vehicles[j], LinearState(zero, fleet.dofs(j, y1d, y2d), zero, 0.0),
+                                    impulses)
+            y1d[fleet.axles[j]], y2d[fleet.bodies[j]] = fleet.split(j, kicked.qd)
+        kicked = replace(state, qd=state.qd + dqd, y1d=y1d, y2d=y2d)
+        return self.instant(kicked.with_axle(s, mode=CONTACT, pulse=None))

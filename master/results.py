@@ -18,18 +18,23 @@ class Result:
     """One simulated crossing.  Histories have time on the last axis.
 
     t : (K,) s.  w, M : (n_mon, K) deflection (m, upward) and sagging moment (N m) at
-    ``monitors`` (m).  pc, y1, y2, x : (N, K) contact force (N), wheel and body motion (m),
-    position (m) per vehicle; mode : (N, K) int (see master.state.Mode).
+    ``monitors`` (m).  pc, y1, x : (N, K) contact force (N), motion (m) and position (m) of
+    each axle (every vehicle's axles in turn, ``axles``; a 2-DOF vehicle's one is its
+    wheel); mode : (N, K) int (see master.state.Mode).  y2 : (B, K) the body DOFs (m or
+    rad, ``bodies``; a 2-DOF vehicle's one is its body's y2).
     q, qd : (n, K) modal co-ordinates (m) and their rates (m/s) of the accepted states,
     w(x, t) = sum_j Phi_j(x) q_j(t) with the shapes of vbi_kernels.bridge.modes (dimensionless,
     each of modal mass half the bridge mass: sin(j pi x / l) on one simple span).
-    y1d, y2d : (N, K) wheel and body velocities (m/s); y1dd, y2dd : (N, K) their
+    y1d, y2d : axle and body velocities (m/s, rad/s); y1dd, y2dd : their
     accelerations (m/s^2), all upward, as the accepted states carry them (so an outside
     check can rebuild the deck surface, eqs. 2-4, and the contact force, eq. 1).
     Dd, Dm : max over the monitors of Dd_points, Dm_points (-): the largest downward
     deflection / sagging moment during the crossing over its static maximum for the same
-    loads.  min_contact_force_ratio : min over the crossing of p_c / ((M1+M2) g).
-    separations, impacts : lists of dicts (see ``summary``).
+    loads.  min_contact_force_ratio : min over the crossing of p_c / W, W the axle's static
+    load ((M1+M2) g for the 2-DOF vehicle).
+    separations, impacts : lists of dicts (see ``summary``), each naming its ``vehicle`` and
+    ``axle`` (indices from 0).  axles : a dict per axle (vehicle, axle, offset behind the
+    group's front (m), static_load (N)); bodies : a dict per body DOF (vehicle, dof: its label).
     """
 
     t: np.ndarray
@@ -62,6 +67,8 @@ class Result:
     y2d: np.ndarray = None
     y1dd: np.ndarray = None
     y2dd: np.ndarray = None
+    axles: list = field(default_factory=list)
+    bodies: list = field(default_factory=list)
 
     def summary(self) -> dict:
         """The JSON object of ``vbi-cosim run --json``."""
@@ -74,6 +81,7 @@ class Result:
             "min_contact_force_ratio": self.min_contact_force_ratio,
             "separations": self.separations,
             "impacts": [{k: v for k, v in imp.items() if k != "velocity"} for imp in self.impacts],
+            "axles": self.axles, "bodies": self.bodies,
             "n_steps": self.n_steps,
             "crossing_time": self.crossing_time,
             "wall_s": self.wall_s,
@@ -82,12 +90,14 @@ class Result:
         return jsonable(out)
 
     def write_csv(self, path):
-        """Histories as CSV: t, w_i, M_i per monitor, then pc_s, y1_s, y2_s, x_s, mode_s."""
+        """Histories as CSV: t, w_i, M_i per monitor, then pc_s, y1_s per axle s, y2_b per
+        body DOF b, x_s, mode_s per axle (``axles`` and ``bodies`` say whose)."""
         header = ["t"] + [f"w_{i}" for i in range(len(self.monitors))] + [f"M_{i}" for i in range(len(self.monitors))]
         cols = [self.t[None, :], self.w, self.M]
         for name in ("pc", "y1", "y2", "x", "mode"):
-            header += [f"{name}_{s}" for s in range(self.pc.shape[0])]
-            cols.append(getattr(self, name))
+            arr = getattr(self, name)
+            header += [f"{name}_{s}" for s in range(arr.shape[0])]
+            cols.append(arr)
         table = np.vstack(cols).T
         lines = [",".join(header)] + [",".join(repr(float(v)) for v in row) for row in table]
         atomic_write(path, "\n".join(lines) + "\n")
@@ -167,7 +177,10 @@ class Recorder:
             self.rows.pop()
 
     def separation_started(self, s, t, x, **extra):
-        self._open[s] = dict(vehicle=int(s), t_start=t, x_start=x, **extra)
+        """Axle s leaves the deck at t, x (m)."""
+        system = self.system
+        self._open[s] = dict(vehicle=int(system.vehicle_of[s]), axle=int(system.axle_of[s]), t_start=t,
+                             x_start=x, **extra)
 
     def separation_ended(self, s, t, x):
         rec = self._open.pop(s, None)
@@ -203,9 +216,13 @@ class Recorder:
                       length=system.length, Dd=float(Dd_p.max()), Dm=float(Dm_p.max()),
                       Dd_points=Dd_p, Dm_points=Dm_p, static_w=sw, static_M=sM,
                       min_contact_force_ratio=float(ratio.min()),
-                      separations=sorted(self.separations, key=lambda r: (r["t_start"], r["vehicle"])),
+                      separations=sorted(self.separations, key=lambda r: (r["t_start"], r["vehicle"], r["axle"])),
                       impacts=self.impacts, n_steps=n_steps, wall_s=wall_s,
-                      scenario=describe(scenario), q=q, qd=qd, y1d=y1d, y2d=y2d, y1dd=y1dd, y2dd=y2dd)
+                      scenario=describe(scenario), q=q, qd=qd, y1d=y1d, y2d=y2d, y1dd=y1dd, y2dd=y2dd,
+                      axles=[dict(vehicle=int(j), axle=int(i), offset=float(o), static_load=float(W))
+                             for j, i, o, W in zip(system.vehicle_of, system.axle_of, system.crossing.offsets,
+                                                   system.weight)],
+                      bodies=[dict(vehicle=int(j), dof=label) for j, label in system.body_labels])
 
 
 def describe(scenario) -> dict:
@@ -214,7 +231,16 @@ def describe(scenario) -> dict:
     return jsonable(dict(
         name=scenario.name, spans=scenario.beam.spans, EI=scenario.beam.EI, rhoA=scenario.beam.rhoA,
         ends=[scenario.beam.left, scenario.beam.right], n_modes=scenario.n_modes, damping=scenario.damping,
-        vehicles=[dict(M1=v.M1, M2=v.M2, k=v.k, c=v.c, offset=v.offset) for v in scenario.vehicles],
+        vehicles=[_vehicle(v, scenario.g) for v in scenario.vehicles],
         speed=dict(v0=scenario.speed.v0, a=scenario.speed.a), roughness=rough,
         integrator=scenario.integrator, theta=scenario.theta, steps=scenario.steps,
         recontact=scenario.recontact, free_time=scenario.free_time, g=scenario.g, **scenario.meta))
+
+
+def _vehicle(v, g) -> dict:
+    """A vehicle as the JSON describes it: the 2-DOF model by its four values, a
+    LinearVehicle by its matrices, axles and static axle loads (N)."""
+    if hasattr(v, "M1"):
+        return dict(M1=v.M1, M2=v.M2, k=v.k, c=v.c, offset=v.offset)
+    return dict(kind="linear", labels=list(v.labels), axle_dofs=list(v.axle_dofs), axle_x=list(v.axle_x),
+                offset=v.offset, mass=v.mass, static_loads=v.static_loads(g), M=v.M, C=v.C, K=v.K)

@@ -15,6 +15,7 @@ from vbi_kernels.bridge.modes import modal_basis
 from vbi_kernels.bridge.roughness import Harmonic, Smooth
 from vbi_kernels.common.steppers import make_stepper
 from vbi_kernels.vehicle.kinematics import SpeedLaw
+from vbi_kernels.vehicle.linear import LinearFleet, LinearVehicle
 from vbi_kernels.vehicle.model import GRAVITY, Fleet, Vehicle
 from vbi_kernels.vehicle.phases import CONTACT_MODELS
 
@@ -80,7 +81,9 @@ def speed_from_alpha(alpha: float, beam) -> float:
 class Scenario:
     """A crossing to simulate.
 
-    beam : Beam; vehicles : tuple of Vehicle; speed : SpeedLaw (of the group's front);
+    beam : Beam; vehicles : tuple of Vehicle (the paper's 2-DOF model) or LinearVehicle
+        (bodies on several axles; vbi_kernels.vehicle.linear); speed : SpeedLaw (of the
+        group's front);
     roughness : callable r, r', r'' = roughness(x); n_modes : modes kept;
     damping : modal damping ratio (-); g : gravity (m/s^2);
     integrator : 'wilson' | 'newmark'; theta : Wilson's theta;
@@ -117,6 +120,9 @@ class Scenario:
         vehicles = tuple(self.vehicles)
         if not vehicles:
             raise ParameterError("vehicles", [], "at least one vehicle is needed")
+        for v in vehicles:
+            if not isinstance(v, (Vehicle, LinearVehicle)):
+                raise ParameterError("vehicles", v, "each must be a Vehicle or a LinearVehicle")
         object.__setattr__(self, "vehicles", vehicles)
         check_whole("n_modes", self.n_modes, high=MAX_MODES)
         check_whole("steps", self.steps, high=MAX_STEPS)
@@ -139,8 +145,8 @@ class Scenario:
         if self.monitors is None:
             object.__setattr__(self, "monitors", tuple(self.beam.midspans))
         # the group must get across: raises if it stops on the bridge
-        for v in vehicles:
-            self.speed.time_at(self.beam.length, v.offset)
+        for offset in self.linear_fleet().offset:
+            self.speed.time_at(self.beam.length, offset)
         crossing = self.crossing_time
         if not (math.isfinite(crossing) and crossing > 0.0):
             raise ParameterError("speed", self.speed.v0, f"the crossing takes {crossing!r} s: must be finite and > 0")
@@ -161,20 +167,36 @@ class Scenario:
         return ModalBridge(modes, make_stepper(self.integrator, self.theta), self.roughness,
                            self.damping, self.monitors)
 
+    @property
+    def two_dof(self) -> bool:
+        """Whether every vehicle is the paper's 2-DOF model (what the vehicle FMU carries)."""
+        return all(isinstance(v, Vehicle) for v in self.vehicles)
+
     def fleet(self) -> Fleet:
+        """The 2-DOF vehicles as one Fleet (the co-simulation's); ParameterError if any is not."""
+        if not self.two_dof:
+            j = next(j for j, v in enumerate(self.vehicles) if not isinstance(v, Vehicle))
+            raise ParameterError(f"vehicles[{j}]", f"a LinearVehicle with {self.vehicles[j].n_axles} axles",
+                                 "the vehicle FMU carries the 2-DOF vehicle only: solve with solver = "
+                                 "'monolithic'")
         return Fleet.of(self.vehicles)
+
+    def linear_fleet(self) -> LinearFleet:
+        """Every vehicle as a LinearVehicle, the axles numbered through the fleet."""
+        return LinearFleet(self.vehicles)
 
     def system(self):
         """The discrete coupled equations of this scenario (master.monolithic.CoupledSystem)."""
-        return CoupledSystem(self.bridge(), self.fleet(), self.speed, self.g,
+        return CoupledSystem(self.bridge(), self.linear_fleet(), self.speed, self.g,
                              self.tyre if self.contact == "compliant" else None)
 
     @property
     def crossing_time(self) -> float:
-        """From the first entry to the last exit (s)."""
-        enter = min(self.speed.time_at(0.0, v.offset) for v in self.vehicles)
-        leave = max(self.speed.time_at(self.beam.length, v.offset) for v in self.vehicles)
-        return leave - enter
+        """From the first axle's entry to the last axle's exit (s)."""
+        offsets = self.linear_fleet().offset
+        enter = min(self.speed.time_at(0.0, float(o)) for o in offsets)
+        leave = max(self.speed.time_at(self.beam.length, float(o)) for o in offsets)
+        return float(leave - enter)
 
 
 def paper_scenario(alpha: float = 0.5, *, rough: bool = False, kappa: float = 0.5, kappa0: float = 0.25,

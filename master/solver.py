@@ -93,10 +93,10 @@ class _Runner:
 
     def step_to(self, t_next):
         """Step to t_next, or to the first event before it, and handle that event."""
-        # a wheel put on the deck in tension (entering, or re-attached, where the deck
+        # an axle put on the deck in tension (entering, or re-attached, where the deck
         # curves away faster than gravity allows) leaves it at once
         for s in np.flatnonzero((self.state.mode == CONTACT) & (self.state.F < 0.0)):
-            if self.scenario.treatment(s) != "ignore":
+            if self.treatment(s) != "ignore":
                 self.separate(s)
         system, state = self.system, self.state
         h = t_next - state.t
@@ -120,15 +120,19 @@ class _Runner:
             self.recontact_vehicle(s)
 
     def detect(self, state: State, trial: State):
-        """Vehicles whose contact force turns tensile or whose gap closes within the step."""
+        """Axles whose contact force turns tensile or whose gap closes within the step."""
         events = []
         for s in np.flatnonzero(state.mode == CONTACT):
-            if trial.F[s] < 0.0 <= state.F[s] and self.scenario.treatment(s) != "ignore":
+            if trial.F[s] < 0.0 <= state.F[s] and self.treatment(s) != "ignore":
                 events.append((s, "separation"))
         for s in np.flatnonzero(state.mode == FLIGHT):
             if trial.gap[s] < 0.0:
                 events.append((s, "recontact"))
         return events
+
+    def treatment(self, s) -> str:
+        """The re-contact treatment of axle s: its vehicle's."""
+        return self.scenario.treatment(int(self.system.vehicle_of[s]))
 
     def accept(self, state):
         bad = [name for name in _FINITE if not np.isfinite(getattr(state, name)).all()]
@@ -139,16 +143,20 @@ class _Runner:
         self.recorder.add(state)
 
     def separate(self, s):
-        """Switch vehicle s to free flight at p_c = 0 (eqs. 51-53)."""
+        """Switch axle s to free flight at p_c = 0 (eqs. 51-53).  Its vehicle's bodies'
+        accelerations do not jump (the springs' forces are continuous); the recorded
+        ``accel_jump_y2`` is the largest of theirs, as a check."""
         system, before = self.system, self.state
         if before.F[s] < 0.0:   # put on in tension, or tensile just after the step began:
             self.recorder.drop_last(before.t)   # that instant's tension never acts
-        after = system.instant(before.with_vehicle(s, mode=FLIGHT))
+        after = system.instant(before.with_axle(s, mode=FLIGHT))
         x = float(system.positions(before.t)[s])
+        body = system.bodies_of[s]
+        jump = after.y2dd[body] - before.y2dd[body]
         self.recorder.separation_started(
             s, before.t, x, pc_at_start=float(before.F[s]),
             accel_jump_y1=float(after.y1dd[s] - before.y1dd[s]),
-            accel_jump_y2=float(after.y2dd[s] - before.y2dd[s]))
+            accel_jump_y2=float(jump[np.argmax(np.abs(jump))]) if len(jump) else 0.0)
         self.accept(after)
 
     def recontact_vehicle(self, s):
@@ -157,14 +165,14 @@ class _Runner:
         t2, x2 = before.t, float(system.positions(before.t)[s])
         self.recorder.separation_ended(s, t2, x2)
         approach = float(before.ud[s] - before.y1d[s])
-        record = dict(vehicle=int(s), t=t2, x=x2, xi=x2 / system.length,
-                      approach_velocity=approach, kind=self.scenario.treatment(s),
+        record = dict(vehicle=int(system.vehicle_of[s]), axle=int(system.axle_of[s]), t=t2, x=x2,
+                      xi=x2 / system.length, approach_velocity=approach, kind=self.treatment(s),
                       criteria_met=bool(recontact_criteria(before.y1[s], before.u[s], self.scenario.impact)))
-        if self.scenario.treatment(s) == "no-impact":
+        if self.treatment(s) == "no-impact":
             self.accept(self.attach(before, s))
             return
         J = system.plastic_impulse(before, s)
-        if self.scenario.treatment(s) == "plastic":
+        if self.treatment(s) == "plastic":
             after = system.plastic(before, s)
             record.update(impulse=J, dt=0.0, p_im=None, p_c_after=float(after.F[s]),
                           energy_loss=system.kinetic_energy(before) - system.kinetic_energy(after))
@@ -184,7 +192,7 @@ class _Runner:
         self.accept(after)
 
     def attach(self, state, s):
-        return self.system.instant(state.with_vehicle(s, mode=CONTACT, pulse=None))
+        return self.system.instant(state.with_axle(s, mode=CONTACT, pulse=None))
 
     def match(self, at_t2, s, plastic_impulse, approach):
         """Impact matching at t2 by SLSQP, each trial an impact phase from the checkpoint."""
@@ -192,7 +200,7 @@ class _Runner:
         trials = {}
 
         def run(pulse):
-            states = [at_t2.with_vehicle(s, mode=IMPACT, pulse=pulse, F=pulse(pulse.t2))]
+            states = [at_t2.with_axle(s, mode=IMPACT, pulse=pulse, F=pulse(pulse.t2))]
             for t in pulse.substep_times(settings.substeps)[1:]:
                 states.append(system.advance(states[-1], t - states[-1].t))
             end = states[-1]

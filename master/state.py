@@ -13,11 +13,11 @@ __all__ = ["Mode", "AHEAD", "CONTACT", "FLIGHT", "IMPACT", "GONE", "TYRE", "Stat
 class Mode(IntEnum):
     """What a vehicle is doing (``State.mode``, the Result's ``mode`` histories)."""
 
-    AHEAD = 0     # not yet on the bridge
+    AHEAD = 0     # not yet on the bridge (on the flat approach)
     CONTACT = 1   # rigid contact: the wheel rides the deck (p_c is an unknown)
     FLIGHT = 2    # separated: free flight under gravity
     IMPACT = 3    # re-contact: the matched impact pulse acts
-    GONE = 4      # past the far end
+    GONE = 4      # past the far end (on the flat road beyond)
     TYRE = 5      # compliant contact: the wheel on its tyre (separates by itself)
 
 
@@ -28,14 +28,20 @@ AHEAD, CONTACT, FLIGHT, IMPACT, GONE, TYRE = Mode
 class State:
     """Everything that evolves, at time ``t`` (s).
 
+    Arrays over the axles (N,) number every vehicle's axles in turn (a 2-DOF vehicle has
+    one: its wheel); the body arrays (B,) every vehicle's body DOFs in turn (the 2-DOF
+    vehicle's one is y2; LinearVehicle.body_dofs).
+
     q, qd, qdd : (n,) modal co-ordinates and rates.
-    y1, y1d, y1dd, y2, y2d, y2dd : (N,) wheel and body motion (m, m/s, m/s^2), upward
-        from static equilibrium; a wheel in contact has y1 = u.
-    u, ud : (N,) deck surface under each wheel on the bridge and its total rate.
-    F : (N,) upward force of the deck on each wheel (N): p_c in contact, the pulse in
-        impact, 0 in flight and off the bridge.
+    y1, y1d, y1dd : (N,) axle motion (m, m/s, m/s^2), upward from static equilibrium; an
+        axle in contact has y1 = u.
+    y2, y2d, y2dd : (B,) body motion (m or rad, and rates), likewise.
+    u, ud : (N,) deck surface under each axle on the bridge and its total rate.
+    F : (N,) upward force on each axle (N): of the deck, p_c in contact, the pulse in
+        impact, 0 in flight; of the flat road for an axle off the bridge of a vehicle
+        partly on it; 0 for a vehicle wholly off the bridge.
     mode : (N,) int, a Mode.
-    pulses : (N,) impact pulse of each wheel in the impact phase, else None.
+    pulses : (N,) impact pulse of each axle in the impact phase, else None.
     """
 
     t: float
@@ -54,8 +60,8 @@ class State:
     mode: np.ndarray
     pulses: tuple
 
-    def with_vehicle(self, s, **values) -> "State":
-        """A copy with entries ``s`` of the named per-vehicle arrays replaced."""
+    def with_axle(self, s, **values) -> "State":
+        """A copy with entries ``s`` of the named per-axle arrays replaced."""
         changes = {}
         for name, value in values.items():
             if name == "pulse":
@@ -69,8 +75,8 @@ class State:
         return replace(self, **changes)
 
     def wheel_energy(self, M1) -> float:
-        """Kinetic energy (J) of the wheels (masses M1, kg) on or over the bridge; the bodies'
-        velocities never jump, so they are left out."""
+        """Kinetic energy (J) of the axles (unsprung masses M1, kg) on or over the bridge; the
+        bodies' velocities never jump (with a diagonal mass matrix), so they are left out."""
         on = (self.mode != AHEAD) & (self.mode != GONE)
         return 0.5 * np.sum(M1[on] * self.y1d[on]**2)
 

@@ -5,7 +5,8 @@ Two systems implement it: ``monolithic.CoupledSystem`` solves the coupled step d
 FMUs.  The loop never looks inside either: event detection, location (``events.locate``),
 mode switches and the impact matching are written once, over ``advance``.
 
-Units: SI throughout (s, m, N); arrays are over the vehicles (N,) unless said otherwise.
+Units: SI throughout (s, m, N); arrays are over the axles (N,) unless said otherwise
+(State: every vehicle's axles in turn).
 """
 from __future__ import annotations
 
@@ -24,39 +25,45 @@ class System(Protocol):
 
     # -- what it is made of (read by the loop and the recorder) -------------------------
     length: float           # total length of the bridge (m)
-    weight: np.ndarray      # static axle loads (M1 + M2) g (N)
-    t_enter: np.ndarray     # time each vehicle reaches x = 0 (s)
-    t_leave: np.ndarray     # time each vehicle reaches the far end (s)
+    weight: np.ndarray      # static axle loads (N): (M1 + M2) g for the 2-DOF vehicle
+    t_enter: np.ndarray     # time each axle reaches x = 0 (s)
+    t_leave: np.ndarray     # time each axle reaches the far end (s)
     monitors: tuple         # monitor positions (m)
+    vehicle_of: np.ndarray  # the vehicle of each axle (int)
+    axle_of: np.ndarray     # its index among that vehicle's axles (int)
+    bodies_of: tuple        # each axle's vehicle's body DOFs (indices into State.y2)
+    body_labels: tuple      # (vehicle, label) of each body DOF
+    crossing: object        # the speed law over the bridge (crossing.Crossing; offsets per axle)
 
     def positions(self, t) -> np.ndarray:
-        """Vehicle positions along the bridge at time t (m)."""
+        """Axle positions along the bridge at time t (m)."""
 
     def kinematic_times(self) -> np.ndarray:
-        """Sorted entry and exit times of all vehicles (s): the loop steps to each."""
+        """Sorted entry and exit times of all axles (s): the loop steps to each."""
 
     def initial_state(self) -> State:
-        """Everything at rest, every vehicle AHEAD."""
+        """Everything at rest, every axle AHEAD."""
 
     # -- the step and its instants ------------------------------------------------------
     def advance(self, state: State, h: float) -> State:
-        """The state after a step of h (s) with the vehicles' modes fixed; h = 0 is an
+        """The state after a step of h (s) with the axles' modes fixed; h = 0 is an
         instant (the limit of a vanishing step)."""
 
     def instant(self, state: State) -> State:
         """The state at ``state.t`` after a switch of modes (``advance(state, 0)``)."""
 
     def enter_and_leave(self, state: State, tol: float) -> State:
-        """Vehicles reaching the bridge (within ``tol`` s) come on in static equilibrium,
-        those reaching the far end leave; ``state`` itself if nothing changed."""
+        """Axles reaching the bridge (within ``tol`` s) come onto the deck (a vehicle at rest
+        in static equilibrium), those reaching the far end leave; ``state`` itself if
+        nothing changed."""
 
     # -- impacts --------------------------------------------------------------------------
     def plastic_impulse(self, state: State, s: int) -> float:
-        """The impulse (N s) of a perfectly plastic impact of wheel s at ``state.t``: the
+        """The impulse (N s) of a perfectly plastic impact of axle s at ``state.t``: the
         impact matching's starting point."""
 
     def plastic(self, state: State, s: int) -> State:
-        """The state just after a perfectly plastic impact of wheel s, back on the deck (the
+        """The state just after a perfectly plastic impact of axle s, back on the deck (the
         velocities jump, then the re-attach instant)."""
 
     # -- outputs ----------------------------------------------------------------------------
@@ -73,4 +80,4 @@ class System(Protocol):
         and at every instant inside it at which an axle stands on a monitor point."""
 
     def kinetic_energy(self, state: State) -> float:
-        """Bridge plus the wheels on or over it (J)."""
+        """Bridge plus the unsprung masses on or over it (J)."""

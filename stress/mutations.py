@@ -31,6 +31,8 @@ class Mutation:
 MONO = "tests/test_monolithic.py"
 IMPACT = "tests/test_impact_checks.py"
 REFS = "tests/test_references.py"
+MULTI_AXLE = "tests/test_multi_axle.py"
+EXAMPLES = "tests/test_examples.py"
 COSIM = "tests/test_cosim.py"
 FMU_B = "tests/test_fmu_bridge.py"
 FMU_V = "tests/test_fmu_vehicle.py"
@@ -205,7 +207,7 @@ MUTATIONS = (
 
     # ---- the coupled step (master.monolithic) -----------------------------------------------
     Mutation("coupled-forces-at-step-end", "master/monolithic.py",
-             "x_tau = self.positions(t0 + theta * h)[loaded]",
+             "x_tau = self.positions(t0 + st.theta * h)[loaded]",
              "x_tau = self.positions(t0 + h)[loaded]",
              "coupling", "the monolithic bridge loads the wheels at t + h, not at the collocation time",
              (MONO, FMU_B, REFS)),
@@ -215,15 +217,30 @@ MUTATIONS = (
              "sign", "rigid-contact interface F1 = p_c(F1) solved with the sensitivity's sign flipped",
              (MONO, FMU_V)),
     Mutation("coupled-plastic-deck-impulse-sign", "master/monolithic.py",
-             "return J, wheels, -(phi @ J) / self.bridge.modes.mass",
-             "return J, wheels, (phi @ J) / self.bridge.modes.mass",
+             "return J, axles, -(phi @ J[:len(deck)]) / self.bridge.modes.mass",
+             "return J, axles, (phi @ J[:len(deck)]) / self.bridge.modes.mass",
              "sign", "plastic impact pushes the deck up instead of down (momentum not balanced)",
              (MONO, IMPACT)),
     Mutation("coupled-plastic-mobility-2m", "master/monolithic.py",
-             "J = plastic_impulses(phi.T @ (phi / self.bridge.modes.mass[:, None]), self.fleet.M1[wheels],",
-             "J = plastic_impulses(phi.T @ (phi / (2 * self.bridge.modes.mass[:, None])), self.fleet.M1[wheels],",
+             "mobility[:len(deck), :len(deck)] = phi.T @ (phi / self.bridge.modes.mass[:, None])",
+             "mobility[:len(deck), :len(deck)] = phi.T @ (phi / (2 * self.bridge.modes.mass[:, None]))",
              "factor", "the deck's point mobility halved in the plastic impulse (effective mass doubled)",
              (MONO, IMPACT)),
+    Mutation("fleet-axles-at-the-front", "vbi_kernels/vehicle/linear.py",
+             'set_(self, "offset", _frozen(np.concatenate([v.positions for v in vehicles])))',
+             'set_(self, "offset", _frozen(np.concatenate([np.full(v.n_axles, v.offset) for v in vehicles])))',
+             "index", "every axle of a vehicle at its front axle: the wheelbase lost (loads, entry times)",
+             (MULTI_AXLE, EXAMPLES)),
+    Mutation("road-axles-free", "master/monolithic.py",
+             "phases[T], phases[A] = DRIVEN, DRIVEN",
+             "phases[T], phases[A] = DRIVEN, DRIVEN; phases[(state.mode == AHEAD) | (state.mode == GONE)] = DRIVEN",
+             "coupling", "an axle of a moving vehicle off the bridge is left free (falls) instead of riding the road",
+             (MULTI_AXLE,)),
+    Mutation("entry-bodies-not-at-rest-on-the-deck", "master/monolithic.py",
+             "y2[body], y2d[body] = self._rest_on(j, y), 0.0",
+             "y2d[body] = 0.0",
+             "coupling", "a vehicle's first axle comes onto a raised deck with the bodies left at the road's height",
+             (MULTI_AXLE, MONO)),
 
     Mutation("fmu-bridge-impulse-sign", BRIDGE,
              "return qd - dqd.reshape(dqd.shape + (1,) * (qd.ndim - dqd.ndim))",
@@ -271,8 +288,8 @@ MUTATIONS = (
 
     # ---- the solver loop (master.solver) ---------------------------------------------------
     Mutation("monolithic-detect-swapped", "master/solver.py",
-             "if trial.F[s] < 0.0 <= state.F[s] and self.scenario.treatment(s) != \"ignore\":",
-             "if state.F[s] < 0.0 <= trial.F[s] and self.scenario.treatment(s) != \"ignore\":",
+             "if trial.F[s] < 0.0 <= state.F[s] and self.treatment(s) != \"ignore\":",
+             "if state.F[s] < 0.0 <= trial.F[s] and self.treatment(s) != \"ignore\":",
              "index", "separation detected on the wrong edge (force turning compressive)",
              (MONO,)),
     Mutation("monolithic-last-step-dropped", "master/solver.py",
@@ -291,8 +308,8 @@ MUTATIONS = (
              "off-by-one", "at most 2 events per time step before the solver gives up",
              (EVENTS, MONO, IMPACT, f"{COSIM}::test_two_separations_in_one_macro_step")),
     Mutation("monolithic-plastic-is-no-impact", "master/solver.py",
-             'if self.scenario.treatment(s) == "no-impact":',
-             'if self.scenario.treatment(s) in ("no-impact", "plastic"):',
+             'if self.treatment(s) == "no-impact":',
+             'if self.treatment(s) in ("no-impact", "plastic"):',
              "treatment", "the 'plastic' treatment re-attaches without the plastic impulse",
              (MONO, IMPACT)),
     Mutation("scenario-alpha-first-span", "master/scenario.py",

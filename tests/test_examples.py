@@ -34,26 +34,61 @@ else:   # pragma: no cover - Python 3.10, as vbi_cosim.scenario_file
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 MULTI_SPAN = ["highway_3span_iso_c.toml", "railway_10_vehicle_train.toml"]
+#: the multi-axle examples (monolithic only until the vehicle FMU carries axles)
+MULTI_AXLE = ["half_car.toml", "railway_10dof_train.toml"]
 G = 9.81        # the examples give no g: the documented default (vbi_cosim/scenario_file.py)
+
+
+def ice3_wheelsets():
+    """The ice3-car preset's wheelsets (docs/vehicles.md): positions behind the first (m)
+    and static loads (kg) by the lever rule: half the car body on each bogie, half of that
+    and of the bogie on each of its wheelsets, plus the wheelset."""
+    load = (47800.0 / 2 + 3500.0) / 2 + 1800.0
+    return np.array([0.0, 2.5, 17.375, 19.875]), np.full(4, load)
+
+
+def lever_axles(vehicle):
+    """One body on two axles ([[vehicles]] with bodies and axles): positions (m) and static
+    loads (kg) by moments about each axle."""
+    (body,), (front, rear) = vehicle["bodies"], vehicle["axles"]
+    base = rear["x"] - front["x"]
+    share = (rear["x"] - body["x"]) / base
+    return np.array([front["x"], rear["x"]]), np.array([front["mass"] + share * body["mass"],
+                                                        rear["mass"] + (1 - share) * body["mass"]])
 
 
 def from_toml(name):
     """What the file says, read with tomllib only: spans, EI, monitors, axle loads, offsets, v."""
     doc = tomllib.loads((EXAMPLES / name).read_text())
-    bridge, convoy, speed = doc["bridge"], doc["convoy"], doc["speed"]
-    spans = list(bridge["spans"])
+    bridge, speed = doc["bridge"], doc["speed"]
+    spans = list(bridge["spans"]) if isinstance(bridge["spans"], list) else [bridge["spans"]]
     assert bridge.get("ends", "pinned") in ("pinned", ["pinned", "pinned"])
     assert bridge.get("left", "pinned") == bridge.get("right", "pinned") == "pinned"
     EI = bridge["EI"] if isinstance(bridge["EI"], list) else [bridge["EI"]] * len(spans)
     nodes = np.concatenate([[0.0], np.cumsum(spans)])
     monitors = bridge.get("monitors", list(0.5 * (nodes[:-1] + nodes[1:])))
-    car = convoy["vehicle"]
-    mass = car["mass"] if "mass" in car else car["M1"] + car["M2"]
-    offsets = [convoy.get("offset", 0.0) + s * convoy["spacing"] for s in range(convoy["n"])]
-    assert speed.get("a", 0.0) == 0.0 and set(speed) <= {"v0_kmh", "a"}
+    if "convoy" in doc:
+        convoy = doc["convoy"]
+        car = convoy["vehicle"]
+        if car.get("preset") == "ice3-car":
+            x, masses = ice3_wheelsets()
+        else:
+            x, masses = np.zeros(1), np.array([car["mass"] if "mass" in car else car["M1"] + car["M2"]])
+        fronts = [convoy.get("offset", 0.0) + s * convoy["spacing"] for s in range(convoy["n"])]
+    else:
+        (vehicle,) = doc["vehicles"]
+        x, masses = lever_axles(vehicle)
+        fronts = [vehicle.get("offset", 0.0)]
+    offsets = np.concatenate([f + x for f in fronts])
+    masses = np.tile(masses, len(fronts))
+    assert speed.get("a", 0.0) == 0.0 and set(speed) <= {"v0_kmh", "a", "alpha"}
+    if "alpha" in speed:    # one pinned span: omega_1 = pi^2 sqrt(EI / rhoA l^4), v = alpha omega_1 l / pi
+        (l,), rhoA = spans, bridge["rhoA"]
+        v = speed["alpha"] * math.pi * math.sqrt(EI[0] / rhoA) / l
+    else:
+        v = speed["v0_kmh"] / 3.6
     return dict(doc=doc, spans=spans, EI=EI, length=float(nodes[-1]), monitors=np.array(monitors, float),
-                weights=np.full(len(offsets), mass * doc.get("g", G)), offsets=np.array(offsets),
-                v=speed["v0_kmh"] / 3.6)
+                weights=masses * doc.get("g", G), offsets=offsets, v=v)
 
 
 def static_maxima(ref, times):
@@ -117,7 +152,7 @@ def test_paper_files_give_the_presets_numbers(example_runs, name):
         assert got["t"] == pytest.approx(want["t"], rel=1e-12) and got["xi"] == pytest.approx(want["xi"], rel=1e-12)
 
 
-@pytest.mark.parametrize("name", MULTI_SPAN)
+@pytest.mark.parametrize("name", MULTI_SPAN + MULTI_AXLE)
 def test_multi_span_static_maxima_are_the_three_moment_equations(example_runs, name):
     """static_deflection / static_moment of the run against the three-moment equation for
     the file's axle loads, sampled at the run's own times (t from its CSV) and at the
@@ -156,21 +191,25 @@ def test_multi_span_cosim_equals_monolithic(example_runs, name):
     assert len(data["separations"]) == len(other["separations"]) == 0   # tyres / wheels stay on
 
 
-# crawl speed (m/s), and tolerances on |D_d - 1| (the modal truncation of the deflection with
-# the file's 12 / 10 modes: measured 2.5e-3, 1.0e-3) and on 1 - min p_c/W (measured 4.2e-3,
-# 3.7e-4); time steps of 0.1 s (the railway's Wilson-theta run diverges with 0.22 s)
-CRAWL = {"highway_3span_iso_c.toml": (1.0, 5e-3, 1e-2),
-         "railway_10_vehicle_train.toml": (2.0, 2e-3, 1e-3)}
+# crawl speed (m/s), time step (s), and tolerances on |D_d - 1| (the modal truncation of the
+# deflection with the file's 12 / 10 modes: measured 2.5e-3, 1.0e-3) and on 1 - min p_c/W
+# (measured 4.2e-3, 3.7e-4).  Wilson-theta with rigid contact is stable only up to a step:
+# the railway's 2-DOF cars diverge with 0.22 s, its 10-DOF cars (bogies in pitch on their
+# wheelsets, omega ~ 66 rad/s) with 0.1 s, not with 0.05 s
+CRAWL = {"highway_3span_iso_c.toml": (1.0, 0.1, 5e-3, 1e-2),
+         "railway_10_vehicle_train.toml": (2.0, 0.1, 2e-3, 1e-3),
+         "half_car.toml": (1.0, 0.1, 2e-3, 1e-2),
+         "railway_10dof_train.toml": (2.0, 0.05, 2e-3, 1e-3)}
 
 
-@pytest.mark.parametrize("name", MULTI_SPAN)
+@pytest.mark.parametrize("name", MULTI_SPAN + MULTI_AXLE)
 def test_multi_span_crawl_speed_limit(name):
     """At walking pace the dynamic response is the static one: D_d -> 1 at every monitor and
     the contact force -> the axle load (the file's bridge, vehicles and roughness; alpha =
     0.006 highway, 0.007 railway)."""
-    v, tol_d, tol_pc = CRAWL[name]
+    v, h, tol_d, tol_pc = CRAWL[name]
     scenario, _ = load_scenario(EXAMPLES / name)
     scenario = scenario.with_(speed=SpeedLaw(v))
-    crawl = solve(scenario.with_(steps=math.ceil(scenario.crossing_time / 0.1)))
+    crawl = solve(scenario.with_(steps=math.ceil(scenario.crossing_time / h)))
     np.testing.assert_allclose(crawl.Dd_points, 1.0, rtol=0, atol=tol_d)
     assert 0.0 <= 1.0 - crawl.min_contact_force_ratio < tol_pc and not crawl.separations

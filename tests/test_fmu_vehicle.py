@@ -184,7 +184,7 @@ def test_fmpy_validation_and_capabilities(fmu_path):
 def monolithic_history(request):
     """The coupled system stepped as master.solver does, keeping u, u', u'' and y2, p_c."""
     sc = paper_scenario(0.5, rough=True, recontact="no-impact", integrator=request.param)
-    system = CoupledSystem(sc.bridge(), sc.fleet(), sc.speed, sc.g)
+    system = CoupledSystem(sc.bridge(), sc.linear_fleet(), sc.speed, sc.g)
     h = sc.crossing_time / sc.steps
     state = system.enter_and_leave(replace(system.initial_state(), t=0.0), 1e-9 * h)
     hist = [state]

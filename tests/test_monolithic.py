@@ -123,14 +123,14 @@ def test_plastic_impact_conserves_momentum_and_loses_half_mu_dv2():
     mu/2 (a^2 - c^2), a = w' - y1' the material approach velocity, c = v (w_x + r') the
     convective part of u'; with c = 0 that is mu/2 (u' - y1')^2 (docs/readings.md, Impact)."""
     sc = paper_scenario(0.64, rough=True, recontact="plastic")
-    system = CoupledSystem(sc.bridge(), sc.fleet(), sc.speed, sc.g)
+    system = CoupledSystem(sc.bridge(), sc.linear_fleet(), sc.speed, sc.g)
     state = system.enter_and_leave(system.initial_state(), 1e-12)
     for _ in range(60):
         state = system.advance(state, 1e-3)
     rng = np.random.default_rng(1)
-    state = state.with_vehicle(0, mode=FLIGHT, F=0.0)
+    state = state.with_axle(0, mode=FLIGHT, F=0.0)
     state = system.instant(replace(state, qd=rng.normal(size=state.qd.shape) * 1e-3))
-    state = state.with_vehicle(0, y1d=float(state.ud[0]) - 0.05)
+    state = state.with_axle(0, y1d=float(state.ud[0]) - 0.05)
     J, wheels, dqd = system.plastic_impulses(state, 0)
     M1, m = sc.vehicles[0].M1, system.bridge.modes.mass
     phi = system.bridge.modes.shapes(system.positions(state.t)[[0]], (0,))[0][:, 0]
@@ -283,7 +283,7 @@ def test_free_vibration_after_exit_conserves_energy_with_newmark():
     """After the vehicle leaves, the undamped bridge vibrates freely; the trapezoidal rule
     conserves the modal energy of a linear undamped system exactly."""
     sc = paper_scenario(0.5, recontact="no-impact", integrator="newmark", free_time=0.5)
-    system = CoupledSystem(sc.bridge(), sc.fleet(), sc.speed, sc.g)
+    system = CoupledSystem(sc.bridge(), sc.linear_fleet(), sc.speed, sc.g)
     r = solve(sc)
     assert r.t[-1] == pytest.approx(r.crossing_time + 0.5, rel=1e-9)
     after = r.t > r.crossing_time

@@ -13,12 +13,13 @@ from scipy.optimize import brentq
 from vbi_cosim.cli import main
 from master.solver import solve
 from master.scenario import Scenario, preset
-from vbi_cosim.scenario_file import load_scenario, loads_scenario
+from vbi_cosim.scenario_file import load_scenario, loads_scenario, solve_scenario
 from vbi_kernels.bridge.beam import Beam
 from vbi_kernels.common.errors import ParameterError
 from vbi_kernels.bridge.roughness import ISO8608, Harmonic, Profile
 from vbi_kernels.vehicle.kinematics import SpeedLaw
 from vbi_kernels.vehicle.model import Vehicle
+from vbi_kernels.vehicle.presets import half_car
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -265,6 +266,21 @@ MALFORMED = [
     ([("c = 2.9e5", "c = 2.9e5\nkappa0 = 0.25")], "vehicles[0].kappa0", "0.25"),
     ([("v0 = 50.0", "v0 = 50.0\nv0_kmh = 180.0")], "speed.v0_kmh", "180.0"),
     ([("[speed]", "[convoy]\nn = 2\nspacing = 10.0\n[speed]")], "vehicles", "None"),
+    # multi-axle vehicles
+    ([("M1 = 25000.0\nM2 = 100000.0\nk = 1.4e7\nc = 2.9e5", 'preset = "bus"')], "vehicles[0].preset", "'bus'"),
+    ([("M1 = 25000.0\nM2 = 100000.0\nk = 1.4e7\nc = 2.9e5", 'preset = "half-car"\nM1 = 1.0')], "vehicles[0].M1", "1.0"),
+    ([("M1 = 25000.0\nM2 = 100000.0\nk = 1.4e7\nc = 2.9e5", 'preset = "half-car"\nbodies = []')], "vehicles[0].bodies", "[]"),
+    ([("M1 = 25000.0\nM2 = 100000.0\nk = 1.4e7\nc = 2.9e5", 'bodies = [{ mass = 1e4 }]')], "vehicles[0].axles", "None"),
+    ([("M1 = 25000.0\nM2 = 100000.0\nk = 1.4e7\nc = 2.9e5", 'bodies = [{ mass = 1e4, x = 1.0, inertia = 1e4 }]\naxles = [{ mass = 500.0, x = 0.0, k = 1e6 }, '
+               '{ mass = 500.0, x = 2.0, k = -1e6 }]')], "vehicles[0].axles[1].k", "-1000000.0"),
+    ([("M1 = 25000.0\nM2 = 100000.0\nk = 1.4e7\nc = 2.9e5", 'bodies = [{ mass = 1e4, x = 1.0, inertia = 1e4, colour = 1 }]\naxles = [{ mass = 500.0, x = 0.0, '
+               'k = 1e6 }]')], "vehicles[0].bodies[0].colour", "1"),
+    ([("M1 = 25000.0\nM2 = 100000.0\nk = 1.4e7\nc = 2.9e5", 'bodies = [{ mass = 1e4, x = 1.0 }]\naxles = [{ mass = 500.0, x = 0.0, k = 1e6 }]')],
+     "vehicles[0].axles.x", "0.0"),
+    ([("M1 = 25000.0\nM2 = 100000.0\nk = 1.4e7\nc = 2.9e5", 'M = [[1e4, 0.0], [0.0, 500.0]]\nC = [[0.0, 0.0], [0.0, 0.0]]\nK = [[1e6, -1e6], [-1e6, 1e6]]\n'
+               'axle_dofs = [1]')], "vehicles[0].axle_x", "None"),
+    ([("M1 = 25000.0\nM2 = 100000.0\nk = 1.4e7\nc = 2.9e5", 'M = [[1e4, 0.0], [0.0, 500.0]]\nC = [[0.0, 0.0], [0.0, 0.0]]\nK = [[1e6, -1e6], [-1e5, 1e6]]\n'
+               'axle_dofs = [1]\naxle_x = [0.0]')], "vehicles[0].K", "[[1000000.0, -1000000.0], [-100000.0, 1000000.0]]"),
 ]
 
 
@@ -326,3 +342,27 @@ def test_errors_are_parameter_errors():
     with pytest.raises(ParameterError) as info:
         loads_scenario(edit(("M1 = 25000.0", "M1 = 0.0")))
     assert info.value.field == "vehicles[0].M1" and info.value.value == 0.0
+
+
+
+def test_multi_axle_vehicles_by_preset_parts_and_matrices():
+    """A preset, its bodies and axles written out, and its matrices written out are the same
+    vehicle; the matrices' 2-DOF vehicle is the paper's, and all solve monolithically
+    (the co-simulation names the vehicle it cannot carry)."""
+    ref = half_car()
+    parts = ('bodies = [{ mass = 16000.0, x = 3.3, inertia = 9.0e4 }]\n'
+             'axles = [{ mass = 700.0, x = 0.0, k = 4.0e5, c = 1.0e4 }, { mass = 1100.0, x = 5.5, k = 1.0e6, c = 1.0e4 }]')
+    rows = lambda A: "[" + ", ".join("[" + ", ".join(repr(float(v)) for v in row) + "]" for row in A) + "]"  # noqa: E731
+    matrices = (f"M = {rows(ref.M)}\nC = {rows(ref.C)}\nK = {rows(ref.K)}\naxle_dofs = [2, 3]\n"
+                f"axle_x = [0.0, 5.5]\ntranslation = [1.0, 0.0, 1.0, 1.0]")
+    built = [loads_scenario(edit(("M1 = 25000.0\nM2 = 100000.0\nk = 1.4e7\nc = 2.9e5", text)))[0] for text in ('preset = "half-car"', parts, matrices)]
+    for sc in built:
+        (v,) = sc.vehicles
+        for name in ("M", "C", "K"):
+            np.testing.assert_array_equal(getattr(v, name), getattr(ref, name))
+        assert v.axle_x == ref.axle_x and v.axle_dofs == ref.axle_dofs
+    results = [solve_scenario(sc, dict(solver="monolithic")) for sc in built]
+    assert results[0].Dd == results[1].Dd == results[2].Dd
+    assert [a["static_load"] for a in results[0].axles] == list(ref.static_loads(9.81))
+    with pytest.raises(ParameterError, match=r"^vehicles\[0\] = .*solver = 'monolithic'"):
+        solve_scenario(built[0], dict(solver="cosim"))

@@ -20,7 +20,7 @@ from vbi_kernels.bridge.beam import Beam, natural_frequencies
 from vbi_kernels.common.errors import ParameterError
 
 from .args import Parser, UsageError, number, positive_int
-from .figures import draw_all, read_results
+from .figures import draw_all, draw_axle_forces, read_results
 from . import reproduce as reproduction
 from .scenario_file import SOLVER_DEFAULTS, load_scenario, solve_scenario
 from .sweep import add_sweep_parser, cmd_sweep
@@ -88,6 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="implicit coupling tolerance on the contact forces, relative to the axle load "
                      "(default 1e-10)")
     run.add_argument("--csv", default=None, metavar="PATH", help="write the histories as CSV")
+    run.add_argument("--figure", default=None, metavar="PNG",
+                     help="draw the contact force on each axle along the bridge, separations shaded")
     run.add_argument("--json", action="store_true", help="print the result summary as JSON")
 
     ssp = sub.add_parser("ssp", help="write a scenario (compliant contact) as an SSP for other FMI masters")
@@ -164,6 +166,8 @@ def cmd_run(args):
         return 1
     if args.csv:
         result.write_csv(args.csv)
+    if args.figure:
+        draw_axle_forces(result, args.figure)
     for warning in result.extra.get("fmu_warnings", ()):    # the FMUs' own, about accepted steps
         print(f"vbi-cosim: warning from FMU {warning}", file=sys.stderr)
     summary = result.summary()
@@ -175,10 +179,15 @@ def cmd_run(args):
         print(f"{scenario.name}: {alpha}{len(scenario.vehicles)} vehicle(s), recontact = {scenario.recontact}, "
               f"{scenario.n_modes} modes, {scenario.steps} steps ({scenario.integrator}, {options['solver']})")
         print(f"  D_d = {result.Dd:.4f}   D_m = {result.Dm:.4f}   min p_c/W = {result.min_contact_force_ratio:.4f}")
+        several = len(result.axles) > 1
+
+        def whose(rec):     # which axle, where there is more than one
+            return f" (vehicle {rec['vehicle']}, axle {rec['axle']})" if several else ""
+
         for sep in result.separations:
-            print(f"  separation x/l = {sep['xi_start']:.4f} .. {sep['xi_end']:.4f}")
+            print(f"  separation x/l = {sep['xi_start']:.4f} .. {sep['xi_end']:.4f}{whose(sep)}")
         for imp in result.impacts:
-            print(f"  re-contact at x/l = {imp['xi']:.4f}: impulse {imp.get('impulse', 0):.4g} N s")
+            print(f"  re-contact at x/l = {imp['xi']:.4f}: impulse {imp.get('impulse', 0):.4g} N s{whose(imp)}")
         print(f"  {result.n_steps} steps in {result.wall_s:.3f} s")
     return 0
 

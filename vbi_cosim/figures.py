@@ -16,7 +16,7 @@ from master.impact import Pulse
 
 from vbi_kernels.common.errors import ParameterError
 
-__all__ = ["draw_all", "read_results", "read_sweep_csv", "read_history_csv", "FIGURES"]
+__all__ = ["draw_all", "draw_axle_forces", "read_results", "read_sweep_csv", "read_history_csv", "FIGURES"]
 
 #: Every figure draw_all can write (fig09, fig10 and fig12 need an impact at HISTORY_ALPHA).
 FIGURES = ("fig05_Dd_smooth.png", "fig06_Dm_smooth.png", "fig07_Dd_rough.png", "fig08_Dm_rough.png",
@@ -215,3 +215,51 @@ def _draw_histories(plt, save, histories, velocities):
         ax.set_title(f"Impact at x/l = {mid['xi']:.3f}{at}", fontsize=9)
         ax.legend(fontsize=8)
         save(fig, "fig12_velocity_distribution.png")
+
+
+MAX_PANELS = 6     # vehicles drawn by draw_axle_forces (a panel each)
+
+
+def draw_axle_forces(result, path, *, record=None) -> str:
+    """One crossing's contact force on each axle over its position on the bridge, p / W (W
+    its static load), one panel per vehicle (the first MAX_PANELS), separations shaded and
+    re-contacts marked (the impact pulses themselves left out): the figure of
+    ``vbi-cosim run ... --figure PATH``.  ``record`` as in draw_all."""
+    plt = _plt()
+    axles = result.axles
+    every = sorted({a["vehicle"] for a in axles})
+    vehicles = every[:MAX_PANELS]
+    fig, panels = plt.subplots(len(vehicles), 1, figsize=(7.5, 0.6 + 1.7 * len(vehicles)), sharex=True,
+                               squeeze=False)
+    length = result.length
+    for ax, j in zip(panels[:, 0], vehicles):
+        for s, a in enumerate(axles):
+            if a["vehicle"] != j:
+                continue
+            # on the bridge, not in an impact pulse (its peak, many axle loads, would flatten
+            # the rest: re-contacts are marked instead); modes AHEAD 0, IMPACT 3, GONE 4
+            on = (result.mode[s] != 0) & (result.mode[s] != 3) & (result.mode[s] != 4)
+            x = np.where(on, result.x[s], np.nan) / length
+            line, = ax.plot(x, result.pc[s] / a["static_load"], lw=1.0, label=f"axle {a['axle']}")
+            for sep in result.separations:
+                if sep["vehicle"] == j and sep["axle"] == a["axle"]:
+                    ax.axvspan(sep["xi_start"], sep["xi_end"], color=line.get_color(), alpha=0.25, lw=0)
+            hits = [imp["xi"] for imp in result.impacts if imp["vehicle"] == j and imp["axle"] == a["axle"]]
+            if hits:
+                ax.plot(hits, np.zeros(len(hits)), "v", color=line.get_color(), ms=5,
+                        label=f"axle {a['axle']} re-contact")
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_ylabel(f"vehicle {j}\n$p / W$")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
+    panels[-1, 0].set_xlabel("axle position on the bridge $x / L$ (shaded: the axle in flight)")
+    panels[-1, 0].set_xlim(0.0, 1.0)
+    shown = f" (vehicles 0 to {vehicles[-1]} of {len(every)})" if len(every) > len(vehicles) else ""
+    panels[0, 0].set_title(f"{result.scenario.get('name', '')}: contact force per axle{shown}, "
+                           f"D_d = {result.Dd:.3f}", fontsize=9)
+    if record is not None:
+        record[os.path.basename(path)] = [dict(label=line.get_label(), x=np.asarray(line.get_xdata(), float),
+                                               y=np.asarray(line.get_ydata(), float))
+                                          for ax in fig.axes for line in ax.lines]
+    fig.savefig(path, dpi=120, bbox_inches="tight", metadata={"Software": None})
+    plt.close(fig)
+    return path

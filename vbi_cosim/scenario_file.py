@@ -37,6 +37,12 @@ Schema (units SI; [..] optional unless marked required)::
     offset = 0.0                          # distance behind the front of the group (m)
     # or ratios: mass (kg) or kappa (= mass / bridge mass), kappa0 = M1/M2,
     #   omega_v (rad/s) or f_v (Hz) or Omega (= omega_1 / omega_v), zeta_v (default 0)
+    # or a multi-axle vehicle (docs/vehicles.md), one of:
+    #   preset = "half-car"                 # paper-quarter-car | half-car | three-axle-truck | ice3-car
+    #   bodies = [{ mass = 16000.0, x = 3.3, inertia = 9.0e4 }]     # kg, m behind the front axle, kg m2
+    #   axles = [{ mass = 700.0, x = 0.0, k = 4e5, c = 1e4, body = 0 }, ...]   # kg, m, N/m, N s/m
+    #   connections = [{ upper = 0, lower = 1, x = 2.0, k = 7e5, c = 4e4 }]    # body on body
+    #   M, C, K = [[..], ..]; axle_dofs = [2, 3]; axle_x = [0.0, 5.5]; translation, labels
 
     [convoy]                              # instead of [[vehicles]]: n identical vehicles
     n = 3
@@ -87,7 +93,9 @@ from vbi_kernels.bridge.beam import END_CONDITIONS, Beam
 from vbi_kernels.bridge.roughness import ROUGHNESS_KINDS, make_roughness
 from vbi_kernels.common.errors import ParameterError
 from vbi_kernels.vehicle.kinematics import SpeedLaw
+from vbi_kernels.vehicle.linear import Axle, Body, Connection, LinearVehicle
 from vbi_kernels.vehicle.model import GRAVITY, Vehicle
+from vbi_kernels.vehicle.presets import PRESETS as VEHICLE_PRESETS
 from vbi_kernels.vehicle.tyre import TYRE_LAWS, Tyre
 
 if sys.version_info >= (3, 11):
@@ -105,6 +113,14 @@ _TOP = ("name", "g", "bridge", "roughness", "vehicles", "convoy", "speed", "cont
 _BRIDGE = ("spans", "EI", "rhoA", "ends", "left", "right", "modes", "damping", "monitors")
 _PHYSICAL = ("M1", "M2", "k", "c")
 _RATIOS = ("mass", "kappa", "kappa0", "omega_v", "f_v", "Omega", "zeta_v")
+#: a multi-axle vehicle: a preset, or bodies and axles, or its matrices (vbi_kernels.vehicle.linear)
+_PRESET = ("preset",)
+_ASSEMBLED = ("bodies", "axles", "connections")
+_MATRICES = ("M", "C", "K", "axle_dofs", "axle_x", "translation", "labels")
+_LINEAR = _PRESET + _ASSEMBLED + _MATRICES
+_BODY = ("mass", "x", "inertia")
+_AXLE = ("mass", "x", "k", "c", "body")
+_CONNECTION = ("upper", "lower", "x", "k", "c")
 #: [roughness] keys besides 'kind', per kind (declared in vbi_kernels.bridge.roughness)
 _ROUGHNESS = {name: tuple(p.key for p in kind.parameters if p.key) for name, kind in ROUGHNESS_KINDS.items()}
 _SPEED = ("v0", "v0_kmh", "alpha", "a")
@@ -260,7 +276,16 @@ def _fundamental(beam) -> float:
 
 
 def _vehicle(t: _Table, offset, beam, omega_1):
-    """A Vehicle and its nominal mass (kg), from physical values or ratios."""
+    """A Vehicle and its nominal mass (kg), from physical values or ratios; or a
+    LinearVehicle and its mass, from a preset, bodies and axles, or matrices."""
+    linear = [k for k in _LINEAR if t.has(k)]
+    if linear:
+        other = [k for k in _PHYSICAL + _RATIOS if t.has(k)]
+        if other:
+            raise ParameterError(t.key(other[0]), t.raw(other[0]), f"mixes the 2-DOF vehicle's keys with "
+                                 f"{', '.join(linear)}: give one kind of vehicle")
+        vehicle = _linear_vehicle(t, offset)
+        return vehicle, vehicle.mass
     physical = [k for k in _PHYSICAL if t.has(k)]
     ratios = [k for k in _RATIOS if t.has(k)]
     if physical and ratios:
@@ -299,11 +324,49 @@ def _vehicle(t: _Table, offset, beam, omega_1):
     return Vehicle.from_ratios(mass, kappa0, omega_v, zeta_v, offset), mass
 
 
+def _linear_vehicle(t: _Table, offset) -> LinearVehicle:
+    """A LinearVehicle from exactly one of: ``preset``; ``bodies`` and ``axles`` (and
+    ``connections``), arrays of tables; the matrices ``M``, ``C``, ``K`` with ``axle_dofs``
+    and ``axle_x`` (and ``translation``, ``labels``)."""
+    kinds = [keys for keys in (_PRESET, _ASSEMBLED, _MATRICES) if any(t.has(k) for k in keys)]
+    if len(kinds) > 1:
+        first, second = (next(k for k in keys if t.has(k)) for keys in kinds[:2])
+        raise ParameterError(t.key(second), t.raw(second), f"give a preset, or bodies and axles, or the "
+                             f"matrices, not {first} and {second} together")
+    kind = kinds[0]
+    if kind is _PRESET:
+        name = t.string("preset", choices=tuple(VEHICLE_PRESETS))
+        return VEHICLE_PRESETS[name](offset=offset)
+    if kind is _ASSEMBLED:
+        def tables(name, allowed, required=True):
+            items = t.raw(name, None if not required else _MISSING)
+            if items is None:
+                return []
+            if not isinstance(items, list) or not items:
+                raise ParameterError(t.key(name), items, "must be an array of tables, at least one")
+            return [_Table(item, f"{t.key(name)}[{i}]", allowed) for i, item in enumerate(items)]
+
+        bodies = [_renamed(lambda f, b=b: b.key(f.removeprefix("body_")), Body, b.number("mass"), b.number("x", 0.0),
+                           b.number("inertia", None)) for b in tables("bodies", _BODY)]
+        axles = [_renamed(lambda f, a=a: a.key(f.removeprefix("axle_")), Axle, a.number("mass"), a.number("x"),
+                          a.number("k"), a.number("c", 0.0), a.integer("body", 0, low=0))
+                 for a in tables("axles", _AXLE)]
+        connections = [_renamed(lambda f, c=c: c.key(f.removeprefix("connection_")), Connection,
+                                c.integer("upper", low=0), c.integer("lower", low=0), c.number("x"),
+                                c.number("k"), c.number("c", 0.0)) for c in tables("connections", _CONNECTION, False)]
+        return _renamed(lambda f: t.key(f.replace("axle_", "axles.").replace("connection_", "connections.")),
+                        LinearVehicle.assemble, bodies, axles, connections, offset)
+    for name in ("M", "C", "K", "axle_dofs", "axle_x"):
+        t.raw(name)                                  # required: a clear error if missing
+    return _renamed(t.key, LinearVehicle, t.raw("M"), t.raw("C"), t.raw("K"), t.raw("axle_dofs"), t.raw("axle_x"),
+                    t.raw("translation", None), offset, t.raw("labels", None))
+
+
 def _vehicles(doc: _Table, beam, omega_1):
     if doc.has("vehicles") == doc.has("convoy"):
         raise ParameterError("vehicles", None, "give the vehicles as [[vehicles]] tables or one [convoy] table"
                              + (", not both" if doc.has("vehicles") else ""))
-    allowed = _PHYSICAL + _RATIOS
+    allowed = _PHYSICAL + _RATIOS + _LINEAR
     if doc.has("vehicles"):
         items = doc.raw("vehicles")
         if not isinstance(items, list) or not items:

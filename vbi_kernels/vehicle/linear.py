@@ -38,7 +38,7 @@ from scipy.linalg import eigh
 from ..common.errors import ParameterError, check_finite, check_nonnegative, check_positive, check_whole
 from .model import GRAVITY, Vehicle
 
-__all__ = ["Body", "Connection", "Axle", "LinearVehicle"]
+__all__ = ["Body", "Connection", "Axle", "LinearVehicle", "LinearFleet"]
 
 SYMMETRY_RTOL = 1e-12       # on the largest entry: rounding, not modelling
 DEFINITE_TOL = 1e-12        # smallest eigenvalue of the unit-diagonal scaled matrix
@@ -340,6 +340,91 @@ class LinearVehicle:
                                  f"axle {i} does not press on the road at rest (N, at g = {GRAVITY}): "
                                  "every axle must carry load; move the centres of mass or the axles")
         return W
+
+
+@dataclass(frozen=True, eq=False)
+class LinearFleet:
+    """Vehicles one behind the other, their axles and body DOFs numbered through the fleet.
+
+    What the coupled solver keeps per axle (over all vehicles, front vehicle first, each
+    vehicle's axles in its order) and per body DOF (each vehicle's ``body_dofs`` in turn).
+    ``Vehicle`` entries (the paper's 2-DOF model) become ``LinearVehicle.from_vehicle``.
+
+    Attributes
+    ----------
+    vehicles : tuple of LinearVehicle
+    vehicle_of : (n_axles,) int   the vehicle of each axle
+    local : (n_axles,) int        its index among that vehicle's axles
+    offset : (n_axles,) float     its distance behind the front of the group (m)
+    axles, bodies : tuple of slice   each vehicle's axles and body DOFs in the fleet's arrays
+    kind : tuple of int          vehicles with equal matrices share a kind (a step can batch them)
+    """
+
+    vehicles: tuple
+    vehicle_of: np.ndarray = field(init=False)
+    local: np.ndarray = field(init=False)
+    offset: np.ndarray = field(init=False)
+    axles: tuple = field(init=False)
+    bodies: tuple = field(init=False)
+    kind: tuple = field(init=False)
+
+    def __post_init__(self):
+        vehicles = tuple(LinearVehicle.from_vehicle(v) if isinstance(v, Vehicle) else v for v in self.vehicles)
+        if not vehicles:
+            raise ParameterError("vehicles", [], "at least one vehicle is needed")
+        for v in vehicles:
+            if not isinstance(v, LinearVehicle):
+                raise ParameterError("vehicles", v, "each must be a Vehicle or a LinearVehicle")
+        set_ = object.__setattr__
+        set_(self, "vehicles", vehicles)
+        counts = [v.n_axles for v in vehicles]
+        ends, body_ends = np.cumsum([0] + counts), np.cumsum([0] + [len(v.body_dofs) for v in vehicles])
+        set_(self, "axles", tuple(slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:])))
+        set_(self, "bodies", tuple(slice(int(a), int(b)) for a, b in zip(body_ends[:-1], body_ends[1:])))
+        set_(self, "vehicle_of", np.repeat(np.arange(len(vehicles)), counts))
+        set_(self, "local", np.concatenate([np.arange(c) for c in counts]))
+        set_(self, "offset", _frozen(np.concatenate([v.positions for v in vehicles])))
+        kinds, keys = [], {}
+        for v in vehicles:
+            key = (v.M.tobytes(), v.C.tobytes(), v.K.tobytes(), v.axle_dofs, v.translation.tobytes())
+            kinds.append(keys.setdefault(key, len(keys)))
+        set_(self, "kind", tuple(kinds))
+
+    @property
+    def n(self) -> int:
+        """Number of vehicles."""
+        return len(self.vehicles)
+
+    @property
+    def n_axles(self) -> int:
+        return len(self.vehicle_of)
+
+    @property
+    def n_bodies(self) -> int:
+        """Body DOFs over the fleet."""
+        return self.bodies[-1].stop
+
+    def weight(self, g=GRAVITY) -> np.ndarray:
+        """Static load of every axle (N), (n_axles,)."""
+        return np.concatenate([v.static_loads(g) for v in self.vehicles])
+
+    def axle_masses(self) -> np.ndarray:
+        """Each axle's unsprung mass, the diagonal of M on its DOF (kg), (n_axles,)."""
+        return np.concatenate([np.diag(v.M)[list(v.axle_dofs)] for v in self.vehicles])
+
+    def dofs(self, j, y, z):
+        """Vehicle j's DOF vector from the fleet's axle array y and body array z, (n_axles,
+        ...) and (n_bodies, ...); ``split`` is its inverse."""
+        v = self.vehicles[j]
+        y, z = np.asarray(y)[self.axles[j]], np.asarray(z)[self.bodies[j]]
+        q = np.empty((v.n_dofs,) + y.shape[1:])
+        q[list(v.axle_dofs)], q[list(v.body_dofs)] = y, z
+        return q
+
+    def split(self, j, q):
+        """(axle rows, body rows) of vehicle j's DOF array q, (n_dofs, ...)."""
+        v = self.vehicles[j]
+        return q[list(v.axle_dofs)], q[list(v.body_dofs)]
 
 
 # -- checks of a matrix-given vehicle, each naming the field and what was given ---------

@@ -133,7 +133,12 @@ def apply_impulses(vehicle: LinearVehicle, state: LinearState, J) -> LinearState
     accelerations and forces unchanged (as ``phases.impulse``).  The deck's modal velocities
     take ``ModalBridge.impulse`` with the same J."""
     J = _vector("J", J, vehicle.n_axles)
-    return replace(state, qd=np.asarray(state.qd, dtype=float) + _inverse_columns(vehicle) @ J)
+    qd = np.array(state.qd, dtype=float)
+    if _diagonal(vehicle.M):        # each impulse moves its own axle: J / m_a, exactly
+        axles = list(vehicle.axle_dofs)
+        qd[axles] += J / np.diag(vehicle.M)[axles]
+        return replace(state, qd=qd)
+    return replace(state, qd=qd + _inverse_columns(vehicle) @ J)
 
 
 # -- helpers ---------------------------------------------------------------------------
@@ -142,7 +147,13 @@ def _inverse_columns(vehicle):
     matrices) couples an axle impulse into other DOFs."""
     E = np.zeros((vehicle.n_dofs, vehicle.n_axles))
     E[list(vehicle.axle_dofs), range(vehicle.n_axles)] = 1.0
+    if _diagonal(vehicle.M):        # 1 / m_a exactly, as the 2-DOF vehicle's impulse
+        return E / np.diag(vehicle.M)[:, None]
     return cho_solve(cho_factor(vehicle.M), E)
+
+
+def _diagonal(M):
+    return not np.any(M - np.diag(np.diag(M)))
 
 
 def _spd_solve(G, r):
