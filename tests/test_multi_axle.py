@@ -25,6 +25,7 @@ from vbi_kernels.vehicle.kinematics import SpeedLaw
 from vbi_kernels.vehicle.linear_impact import plastic_impact
 from vbi_kernels.vehicle.model import Vehicle
 from vbi_kernels.vehicle.presets import half_car, three_axle_truck
+from vbi_kernels.vehicle.tyre import Tyre
 
 from test_linear_phases import decoupled_half_car
 
@@ -107,6 +108,22 @@ def test_a_decoupled_half_car_is_two_quarter_cars(treatment):
     # (and past the far end it rides the road, the 2-DOF vehicle is no longer stepped)
     assert np.max(np.abs(np.where(on, half.y1[:, rows[0]] - pair.y1[:, rows[1]], 0.0))) < 1e-7 * np.abs(pair.y1).max()
     assert half.Dd == pytest.approx(pair.Dd, rel=1e-9)
+
+
+def test_a_decoupled_half_car_on_tyres_is_two_quarter_cars():
+    """Compliant contact: each axle on its own tyre, lifting off by itself; the decoupled half
+    car and its two quarter cars give the same forces and tyre separations (measured 3e-14)."""
+    vehicle, quarters, a, b = decoupled_half_car()
+    twins = [Vehicle(M1=q.M1[0], M2=q.M2[0], k=q.k[0], c=q.c[0], offset=o) for q, o in zip(quarters, (0.0, a + b))]
+    common = dict(roughness=Harmonic(-0.008, 2.5), steps=600, contact="compliant", tyre=Tyre("linear", 5.0e7, 2.0e3))
+    half = solve(paper_beam_scenario([vehicle], 0.5, **common))
+    pair = solve(paper_beam_scenario(twins, 0.5, **common))
+    assert {s["axle"] for s in half.separations} == {0, 1}
+    assert [(s["axle"], s["t_start"]) for s in half.separations] == [(s["vehicle"], s["t_start"]) for s in pair.separations]
+    on = (pair.mode != AHEAD) & (pair.mode != GONE)
+    assert half.t.shape == pair.t.shape and np.all(half.mode == pair.mode)
+    assert np.max(np.abs(np.where(on, half.pc - pair.pc, 0.0))) < 1e-12 * np.abs(pair.pc).max()
+    assert half.Dd == pytest.approx(pair.Dd, rel=1e-12)
 
 
 # -- one wheel flies while the other keeps contact -------------------------------------------
@@ -278,3 +295,26 @@ def test_cli_run_names_the_axles_and_draws_their_forces(tmp_path, capsys):
     force = next(line for line in record["again.png"] if line["label"] == "axle 1")
     np.testing.assert_array_equal(force["y"], result.pc[1] / result.axles[1]["static_load"])
     assert [a["offset"] for a in result.axles] == [0.0, 5.0]
+
+
+def test_a_vehicle_comes_on_in_static_equilibrium_relative_to_the_deck():
+    """A deck raised by 1 cm at the entry (a constant roughness): the half car's front axle
+    comes on at u = 1 cm with the rear one on the road at 0, the body tilted and raised to
+    rest unstretched on both (K_bb q_b = -K_ba y), so the suspension forces, and with them
+    the axle forces, are the static loads at that instant."""
+    def raised(x):
+        x = np.asarray(x, dtype=float)
+        return np.full_like(x, 0.01), np.zeros_like(x), np.zeros_like(x)
+
+    vehicle = half_car()
+    sc = paper_beam_scenario([vehicle], 0.25, roughness=raised)
+    system = sc.system()
+    state = system.enter_and_leave(system.initial_state(), 1e-12)
+    assert list(state.mode) == [CONTACT, AHEAD] and state.y1[0] == 0.01 and state.y1[1] == 0.0
+    q = np.empty(4)
+    q[list(vehicle.axle_dofs)], q[list(vehicle.body_dofs)] = state.y1, state.y2
+    np.testing.assert_allclose(vehicle.K @ q, 0.0, atol=1e-9 * vehicle.weight())     # no spring stretched
+    np.testing.assert_allclose(state.F, vehicle.static_loads(sc.g), rtol=1e-12)
+    z, theta = state.y2
+    assert z - (0.0 - 3.3) * theta == pytest.approx(0.01, rel=1e-12)               # the body over the axles
+    assert z - (5.5 - 3.3) * theta == pytest.approx(0.0, abs=1e-15)
