@@ -2,8 +2,10 @@
 import ast
 import json
 import math
+import os
 import re
 import shlex
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -159,6 +161,17 @@ def test_entry_point_exit_code():
     proc = subprocess.run([sys.executable, "-m", "vbi_cosim", "run", "--alpha", "-2"], capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "alpha" in proc.stderr
+
+
+def test_a_reader_that_goes_away_ends_the_run_without_a_traceback():
+    """``vbi-cosim ... | head``: stdout's reader is gone before anything is written (the pipe's
+    read end closed first); the command ends with 128 + SIGPIPE and nothing on stderr."""
+    read, write = os.pipe()
+    os.close(read)
+    proc = subprocess.run([sys.executable, "-m", "vbi_cosim", "modes", "--spans", "25", "--EI", "5e10",
+                           "--rhoA", "1e4", "-n", "3"], stdout=write, stderr=subprocess.PIPE, text=True)
+    os.close(write)
+    assert proc.returncode == 128 + signal.SIGPIPE and proc.stderr == ""
 
 
 # -- the reproduction's options and the commands' ----------------------------------------------

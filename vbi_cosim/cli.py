@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 
 import numpy as np
@@ -258,9 +259,15 @@ def entry():
     """The console script: ``main``, then an exit that does not run the interpreter's
     finalisers (pythonfmu's and OpenBLAS's exit handlers have aborted finished processes
     here); everything is written and flushed first, so the exit code is main's."""
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
+    try:
+        code = main()
+        sys.stdout.flush()
+    except BrokenPipeError:     # the reader went away (vbi-cosim ... | head): no traceback
+        code = 128 + signal.SIGPIPE
+    try:
+        sys.stderr.flush()
+    except BrokenPipeError:
+        pass
     os._exit(code)
 
 
