@@ -9,7 +9,8 @@ from scipy.integrate import solve_ivp
 from vbi_kernels.common.steppers import make_stepper
 from vbi_kernels.vehicle import phases as ph
 from vbi_kernels.vehicle.linear import LinearVehicle
-from vbi_kernels.vehicle.linear_phases import LinearState, _tyre_end_forces, initial_state, phase_step
+from vbi_kernels.vehicle.linear_phases import (LinearState, _tyre_end_forces, communication_step, force_sensitivity,
+                                               initial_state, phase_step)
 from vbi_kernels.vehicle.model import Fleet, Vehicle
 from vbi_kernels.vehicle.phases import COMPLIANT, CONTACT, FLIGHT, IMPACT, Inputs
 from vbi_kernels.vehicle.presets import half_car, ice3_car
@@ -255,3 +256,41 @@ def test_the_fallback_finds_newton_s_forces():
     np.testing.assert_allclose(fallback, newton, rtol=0, atol=1e-11 * W.max())
     F = tyre_force(tyre, W, e0 - 0.25 * A @ (newton - W), ed0 - 0.5e2 * A @ (newton - W))[0]
     np.testing.assert_allclose(F, newton, rtol=0, atol=1e-11 * W.max())
+
+
+# -- the force sensitivity with tyres -------------------------------------------------------
+@BOTH
+@BOTH_TYRES
+def test_quarter_car_tyre_sensitivity_is_the_2dof_one(stepper, tyre):
+    """dp/d(u, u', u'', P) of a loaded tyre: the LinearVehicle's (its central differences in
+    one batch) against phases.force_sensitivity of the 2-DOF compliant step (u, u' only;
+    u'' and P move nothing on a tyre); relative to the tyre's own rates."""
+    lv, fleet = LinearVehicle.from_vehicle(VEH), Fleet.of([VEH])
+    wheel = ph.initial_state(stepper, fleet, COMPLIANT, Inputs(np.zeros(1), np.zeros(1), np.zeros(1)), tyre, G)
+    start, end = Inputs(*np.zeros((4, 1))), Inputs(np.array([1e-4]), np.array([0.01]), np.zeros(1), np.zeros(1))
+    mine = force_sensitivity(stepper, 0.004, lv, COMPLIANT, 2, wheel_to_linear(wheel), start, end, G, tyre)
+    theirs = ph.force_sensitivity(stepper, 0.004, fleet, COMPLIANT, wheel, start, end, 2, tyre, G)
+    np.testing.assert_allclose(mine[0, :2], theirs[0, :2], rtol=1e-6)
+    assert abs(mine[0, 2]) < 1e-9 * abs(theirs[0, 0]) * 0.004**2 and abs(mine[0, 3]) < 1e-9
+
+
+@BOTH
+def test_half_car_sensitivity_with_a_tyre_predicts_the_step(stepper):
+    """One axle on its tyre, the other held on the deck (a 4 x 8 block through pitch): the
+    end forces after shifting every end input at once are the unshifted ones plus S times
+    the shift, to rounding for a linear tyre that stays loaded."""
+    vehicle, tyre = half_car(), TYRES["linear"]
+    phases = (COMPLIANT, CONTACT)
+    rest = Inputs(*np.zeros((4, 2)))
+    state = initial_state(vehicle, [False, True], *rest[:3], P=vehicle.static_loads(G)[0], g=G)
+    start, end = rest, Inputs(np.array([2e-4, 1e-4]), np.array([0.02, -0.01]), np.array([0.5, 0.3]), np.zeros(2))
+    h = 0.005
+    S = force_sensitivity(stepper, h, vehicle, phases, 1, state, start, end, G, tyre)
+    assert S.shape == (2, 8) and abs(S[0, 4]) > 0 and abs(S[1, 0]) > 0        # coupled through pitch
+    shift = np.random.default_rng(4).normal(size=8) * np.tile([1e-6, 1e-4, 1e-2, 1.0], 2)
+    shifted = Inputs(*(end[k] + shift[k::4] for k in range(4)))
+    p0 = communication_step(stepper, h, vehicle, phases, state, start, end, 1, G, tyre).p
+    p1 = communication_step(stepper, h, vehicle, phases, state, start, shifted, 1, G, tyre).p
+    np.testing.assert_allclose(p1 - p0, S @ shift, rtol=1e-6, atol=1e-9 * vehicle.weight())
+    with pytest.raises(ValueError, match="needs the step's state"):
+        force_sensitivity(stepper, h, vehicle, phases, 1, tyre=tyre)

@@ -36,7 +36,7 @@ import numpy as np
 from ..common.steppers import Stepper
 from .linear import LinearVehicle
 from .model import GRAVITY
-from .phases import COMPLIANT, CONTACT, FLIGHT, IMPACT, Inputs
+from .phases import COMPLIANT, CONTACT, FLIGHT, IMPACT, SENSITIVITY_STEP, Inputs
 from .tyre import NEWTON_MAX_ITER, NEWTON_RTOL, Tyre, solve_excess_force, tyre_force
 
 __all__ = ["RIGID_PHASES", "PHASES", "LinearState", "phase_step", "communication_step", "initial_state",
@@ -179,19 +179,45 @@ def initial_state(vehicle: LinearVehicle, in_contact, u, ud, udd, P=0.0, g=GRAVI
     return phase_step(_AT_ONCE, 0.0, vehicle, np.where(on, CONTACT, IMPACT), rest, Inputs(u, ud, udd, P), g)
 
 
-def force_sensitivity(stepper, h, vehicle: LinearVehicle, phases, substeps=1) -> np.ndarray:
+def force_sensitivity(stepper, h, vehicle: LinearVehicle, phases, substeps=1, state: LinearState | None = None,
+                      start: Inputs | None = None, end: Inputs | None = None, g=GRAVITY,
+                      tyre: Tyre | None = None) -> np.ndarray:
     """dp/d(end inputs), (n_axles, 4 n_axles): column 4 j + k is how the end-of-step deck
     forces of ``communication_step`` (h > 0) move with input k (u, u', u'', P) of axle j at
-    the step's end (N/m, N s/m, N s^2/m, -).  Exact: the step is affine in them, so this is
-    the step of a vehicle at rest under unit end inputs without gravity, one column each;
-    it does not depend on the state or the start inputs."""
+    the step's end (N/m, N s/m, N s^2/m, -).
+
+    Rigid phases (CONTACT, FLIGHT, IMPACT): exact.  The step is affine in the end inputs,
+    so this is the step of a vehicle at rest under unit end inputs without gravity, one
+    column each; it depends on neither the state nor the start inputs (``state``,
+    ``start``, ``end`` may be left out).  With an axle COMPLIANT (the tyres' end forces
+    solve a nonlinear system): central differences of the whole step from ``state`` with
+    ``start`` and ``end`` (all needed then), every input shifted in turn in one batch, by
+    SENSITIVITY_STEP of each axle's static tyre deflection (over h, h^2 for the rates; of
+    its static load for P), as ``phases.force_sensitivity``: exact to rounding for linear
+    tyres that stay loaded (or slack) across the shift."""
     na = vehicle.n_axles
     columns = 4 * na
-    unit = np.eye(columns).reshape(na, 4, columns)
-    rest = LinearState(*(np.zeros((vehicle.n_dofs, columns)),) * 3, np.zeros((na, columns)))
-    zero = np.zeros((na, columns))
-    return communication_step(stepper, h, vehicle, phases, rest, Inputs(zero, zero, zero, zero),
-                              Inputs(*(unit[:, k] for k in range(4))), substeps, 0.0).p
+    codes = _codes(vehicle, phases, tyre)
+    if not np.any(codes == COMPLIANT):
+        unit = np.eye(columns).reshape(na, 4, columns)
+        rest = LinearState(*(np.zeros((vehicle.n_dofs, columns)),) * 3, np.zeros((na, columns)))
+        zero = np.zeros((na, columns))
+        return communication_step(stepper, h, vehicle, codes, rest, Inputs(zero, zero, zero, zero),
+                                  Inputs(*(unit[:, k] for k in range(4))), substeps, 0.0).p
+    if state is None or start is None or end is None:
+        raise ValueError("force_sensitivity of a COMPLIANT axle needs the step's state, start and end inputs")
+    W = vehicle.static_loads(g)
+    du = SENSITIVITY_STEP * np.asarray(tyre.static_deflection(W), dtype=float)
+    delta = np.stack([du, du / h, du / h**2, SENSITIVITY_STEP * W], axis=1).ravel()   # (4 n_axles,)
+    shift = np.concatenate([np.diag(delta), -np.diag(delta)], axis=1).reshape(na, 4, 2 * columns)
+    ends = Inputs(*(np.asarray(e, dtype=float).reshape(na, 1) + shift[:, k] for k, e in
+                    enumerate(np.broadcast_arrays(*(np.broadcast_to(np.asarray(x, dtype=float), (na,))
+                                                    for x in end)))))
+    wide = LinearState(*(np.repeat(np.asarray(a, dtype=float).reshape(len(a), 1), 2 * columns, axis=1)
+                         for a in (state.q, state.qd, state.qdd, state.p)))
+    starts = Inputs(*(np.broadcast_to(np.asarray(x, dtype=float), (na,))[:, None] for x in start))
+    p = communication_step(stepper, h, vehicle, codes, wide, starts, ends, substeps, g, tyre).p
+    return (p[:, :columns] - p[:, columns:]) / (2.0 * delta)
 
 
 # -- helpers ---------------------------------------------------------------------------
