@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+from scipy.linalg import block_diag
 
 from fmus.build import DECK_POINTS
 from vbi_kernels.bridge.modal import ModalBridge
@@ -64,7 +65,8 @@ class CoupledSystem:
         self.static = StaticReference(bridge.modes.beam, bridge.monitors)
         self.deck_points = np.linspace(0.0, self.length, DECK_POINTS)
         self._axle_mass = fleet.axle_masses()
-        self._vehicle_mobility = [vehicle_mobility(v) for v in fleet.vehicles]
+        # E^T M^-1 E of every vehicle, block-diagonal over the fleet's axles (1/kg)
+        self._own_mobility = block_diag(*(vehicle_mobility(v) for v in fleet.vehicles))
         # the vehicles in groups of equal matrices, stepped together in one batch
         self._kinds = [np.flatnonzero(np.array(fleet.kind) == k) for k in sorted(set(fleet.kind))]
 
@@ -164,8 +166,6 @@ class CoupledSystem:
         """The body DOFs of vehicle j resting unstretched on its axles at y (K_bb q_b = -K_ba y)."""
         v = self.fleet.vehicles[j]
         bodies, axles = list(v.body_dofs), list(v.axle_dofs)
-        if len(bodies) == 1 and len(axles) == 1:     # the quarter car: the body lifts with the wheel
-            return y.copy()
         return -np.linalg.solve(v.K[np.ix_(bodies, bodies)], v.K[np.ix_(bodies, axles)] @ y)
 
     def instant(self, state: State) -> State:
@@ -250,24 +250,18 @@ class CoupledSystem:
                 if j in moving:
                     groups.setdefault(tuple(phases[fleet.axles[j]]), []).append(j)
             for codes, js in groups.items():
-                vehicle = fleet.vehicles[js[0]]
-                start = LinearState(*(self._stack(js, [fleet.dofs(j, getattr(state, a), getattr(state, b))
-                                                       for j in js], width)
-                                      for a, b in zip(AXLE_MOTION, BODY_MOTION)),
-                                    self._stack(js, [state.F[fleet.axles[j]] for j in js], width))
-                inputs = Inputs(*(np.concatenate([e[fleet.axles[j]] for j in js], axis=1) for e in ends))
-                end = phase_step(self.stepper, h, vehicle, np.array(codes), start, inputs, self.g)
+                # the group's vehicles on a batch axis before the columns: states (n, m, 1)
+                # broadcast against inputs (n_axles, m, width)
+                start = LinearState(*(np.stack([fleet.dofs(j, getattr(state, a), getattr(state, b)) for j in js],
+                                               axis=1)[..., None] for a, b in zip(AXLE_MOTION, BODY_MOTION)),
+                                    np.stack([state.F[fleet.axles[j]] for j in js], axis=1)[..., None])
+                inputs = Inputs(*(np.stack([e[fleet.axles[j]] for j in js], axis=1) for e in ends))
+                end = phase_step(self.stepper, h, fleet.vehicles[js[0]], np.array(codes), start, inputs, self.g)
                 for i, j in enumerate(js):
-                    part = slice(i * width, (i + 1) * width)
                     for a, b, arr in zip(AXLE_MOTION, BODY_MOTION, (end.q, end.qd, end.qdd)):
-                        out[a][fleet.axles[j]], out[b][fleet.bodies[j]] = fleet.split(j, arr[:, part])
-                    out["F"][fleet.axles[j]] = end.p[:, part]
+                        out[a][fleet.axles[j]], out[b][fleet.bodies[j]] = fleet.split(j, arr[:, i])
+                    out["F"][fleet.axles[j]] = end.p[:, i]
         return out
-
-    @staticmethod
-    def _stack(js, arrays, width):
-        """Per-vehicle vectors as one batch, each repeated over the ``width`` columns."""
-        return np.concatenate([np.repeat(a[:, None], width, axis=1) for a in arrays], axis=1)
 
     def _interface(self, cols, C, T, scale):
         """Solve F_1 = p(F_1) (rigid, eq. 1) and F_1 = tyre force (compliant) from the
@@ -320,12 +314,7 @@ class CoupledSystem:
         phi = self.bridge.modes.shapes(self.positions(state.t)[deck], (0,))[0]
         mobility = np.zeros((len(axles), len(axles)))
         mobility[:len(deck), :len(deck)] = phi.T @ (phi / self.bridge.modes.mass[:, None])
-        own = np.zeros_like(mobility)
-        for i, a in enumerate(axles):
-            for k, b in enumerate(axles):
-                if self.vehicle_of[a] == self.vehicle_of[b]:
-                    own[i, k] = self._vehicle_mobility[self.vehicle_of[a]][self.axle_of[a], self.axle_of[b]]
-        J = plastic_impulses(mobility, own, state.ud[s] - state.y1d[s])
+        J = plastic_impulses(mobility, self._own_mobility[np.ix_(axles, axles)], state.ud[s] - state.y1d[s])
         return J, axles, -(phi @ J[:len(deck)]) / self.bridge.modes.mass
 
     def plastic_impulse(self, state: State, s: int) -> float:

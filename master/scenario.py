@@ -15,7 +15,7 @@ from vbi_kernels.bridge.modes import modal_basis
 from vbi_kernels.bridge.roughness import Harmonic, Smooth
 from vbi_kernels.common.steppers import make_stepper
 from vbi_kernels.vehicle.kinematics import SpeedLaw
-from vbi_kernels.vehicle.linear import LinearFleet, LinearVehicle
+from vbi_kernels.vehicle.linear import LinearFleet
 from vbi_kernels.vehicle.model import GRAVITY, Fleet, Vehicle
 from vbi_kernels.vehicle.phases import CONTACT_MODELS
 
@@ -120,9 +120,6 @@ class Scenario:
         vehicles = tuple(self.vehicles)
         if not vehicles:
             raise ParameterError("vehicles", [], "at least one vehicle is needed")
-        for v in vehicles:
-            if not isinstance(v, (Vehicle, LinearVehicle)):
-                raise ParameterError("vehicles", v, "each must be a Vehicle or a LinearVehicle")
         object.__setattr__(self, "vehicles", vehicles)
         check_whole("n_modes", self.n_modes, high=MAX_MODES)
         check_whole("steps", self.steps, high=MAX_STEPS)
@@ -182,8 +179,13 @@ class Scenario:
         return Fleet.of(self.vehicles)
 
     def linear_fleet(self) -> LinearFleet:
-        """Every vehicle as a LinearVehicle, the axles numbered through the fleet."""
-        return LinearFleet(self.vehicles)
+        """Every vehicle as a LinearVehicle, the axles numbered through the fleet (built
+        once per Scenario: its checks and crossing_time read it too)."""
+        fleet = self.__dict__.get("_linear_fleet")
+        if fleet is None:
+            fleet = LinearFleet(self.vehicles)      # checks each is a Vehicle or a LinearVehicle
+            object.__setattr__(self, "_linear_fleet", fleet)
+        return fleet
 
     def system(self):
         """The discrete coupled equations of this scenario (master.monolithic.CoupledSystem)."""

@@ -210,13 +210,11 @@ def force_sensitivity(stepper, h, vehicle: LinearVehicle, phases, substeps=1, st
     du = SENSITIVITY_STEP * np.asarray(tyre.static_deflection(W), dtype=float)
     delta = np.stack([du, du / h, du / h**2, SENSITIVITY_STEP * W], axis=1).ravel()   # (4 n_axles,)
     shift = np.concatenate([np.diag(delta), -np.diag(delta)], axis=1).reshape(na, 4, 2 * columns)
-    ends = Inputs(*(np.asarray(e, dtype=float).reshape(na, 1) + shift[:, k] for k, e in
-                    enumerate(np.broadcast_arrays(*(np.broadcast_to(np.asarray(x, dtype=float), (na,))
-                                                    for x in end)))))
-    wide = LinearState(*(np.repeat(np.asarray(a, dtype=float).reshape(len(a), 1), 2 * columns, axis=1)
-                         for a in (state.q, state.qd, state.qdd, state.p)))
-    starts = Inputs(*(np.broadcast_to(np.asarray(x, dtype=float), (na,))[:, None] for x in start))
-    p = communication_step(stepper, h, vehicle, codes, wide, starts, ends, substeps, g, tyre).p
+    def per_axle(inputs):                  # (n_axles, 1): one column, broadcast to the batch
+        return Inputs(*(np.broadcast_to(np.asarray(x, dtype=float), (na,))[:, None] for x in inputs))
+
+    ends = Inputs(*(x + shift[:, k] for k, x in enumerate(per_axle(end))))
+    p = communication_step(stepper, h, vehicle, codes, state, per_axle(start), ends, substeps, g, tyre).p
     return (p[:, :columns] - p[:, columns:]) / (2.0 * delta)
 
 
