@@ -163,6 +163,18 @@ def test_entry_point_exit_code():
     assert proc.stderr.strip().count("\n") == 0 and "alpha" in proc.stderr
 
 
+@pytest.mark.parametrize("flag", ["--csv", "--figure"])
+def test_an_output_path_in_no_folder_is_refused_before_the_run(tmp_path, capsys, flag):
+    """A mistyped --csv or --figure path: one line naming the flag and the path, exit 2,
+    before the run (a result computed first would be lost to it); a folder as the path too."""
+    missing = str(tmp_path / "no" / "such" / "out.png")
+    code, out, err = run_cli(capsys, "run", "--preset", "paper-smooth", "--solver", "monolithic", flag, missing)
+    assert code == 2 and out == "" and err.strip() == (f"vbi-cosim: error: argument {flag}: cannot write "
+                                                       f"{missing!r}: no folder {str(tmp_path / 'no' / 'such')!r}")
+    code, out, err = run_cli(capsys, "run", "--preset", "paper-smooth", "--solver", "monolithic", flag, str(tmp_path))
+    assert code == 2 and f"argument {flag}: " in err and "is a folder" in err and len(err.strip().splitlines()) == 1
+
+
 def test_a_reader_that_goes_away_ends_the_run_without_a_traceback():
     """``vbi-cosim ... | head``: stdout's reader is gone before anything is written (the pipe's
     read end closed first); the command ends with 128 + SIGPIPE and nothing on stderr."""

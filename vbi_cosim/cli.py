@@ -157,6 +157,8 @@ def cmd_run(args):
         if args.macro_step <= 0:
             raise UsageError(f"argument --macro-step: must be > 0, got {args.macro_step}")
         scenario = scenario.with_(steps=steps_for_macro_step(scenario.crossing_time, args.macro_step, "--macro-step"))
+    for flag, path in (("--csv", args.csv), ("--figure", args.figure)):
+        check_output(flag, path)
     try:
         result = solve_scenario(scenario, options)
     except SolverError as exc:
@@ -191,6 +193,18 @@ def cmd_run(args):
             print(f"  re-contact at x/l = {imp['xi']:.4f}: impulse {imp.get('impulse', 0):.4g} N s{whose(imp)}")
         print(f"  {result.n_steps} steps in {result.wall_s:.3f} s")
     return 0
+
+
+def check_output(flag, path):
+    """A file the command will write: its folder must exist (checked before the run, so no
+    computed result is lost to a mistyped path).  UsageError naming the flag otherwise."""
+    if path is None:
+        return
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise UsageError(f"argument {flag}: cannot write {path!r}: no folder {folder!r}")
+    if os.path.isdir(path):
+        raise UsageError(f"argument {flag}: {path!r} is a folder, not a file name")
 
 
 def cmd_reproduce(args):
