@@ -41,6 +41,7 @@ from pythonfmu.builder import FmuBuilder
 
 from fmus.support import CHOICE_TYPES, INPUT_TIMINGS, RATE_SUFFIX  # noqa: F401 - INPUT_TIMINGS: for the master
 from vbi_kernels.common.errors import ParameterError, check_whole
+from vbi_kernels.vehicle.presets import PRESETS, of_shape, preset
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -79,7 +80,10 @@ class Fmu:
 FMUS = {
     "VbiBridge": Fmu(HERE / "bridge" / "vbi_bridge_fmu.py", ("common", "bridge")),
     "VbiVehicle": Fmu(HERE / "vehicle" / "vbi_vehicle_fmu.py", ("common", "vehicle")),
+    "VbiLinearVehicle": Fmu(HERE / "linear_vehicle" / "vbi_linear_vehicle_fmu.py", ("common", "vehicle")),
 }
+#: the multi-axle vehicle a build of VbiLinearVehicle is for, unless asked for another
+DEFAULT_LINEAR_VEHICLE = "half-car"
 #: the FMUs the co-simulation master couples (ensure_fmus builds these, not every FMU)
 MASTER_FMUS = ("VbiBridge", "VbiVehicle")
 #: The slave scripts import these; the shipped copy imports the build's own package instead.
@@ -348,7 +352,8 @@ def guard(fmu: Path, readme: Path) -> None:
 
 def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, spans: int = SPAN_SLOTS,
           monitors: int = MONITOR_SLOTS, modal: int = STANDALONE_MODAL, points: int = STANDALONE_POINTS, names=None,
-          kernels: Path = KERNELS, resources=(), choices: str = CHOICE_TYPES[0]) -> dict:
+          kernels: Path = KERNELS, resources=(), choices: str = CHOICE_TYPES[0],
+          vehicle: str = DEFAULT_LINEAR_VEHICLE) -> dict:
     """Build the FMUs into ``out``; returns {model identifier: path}.
 
     ``axles``, ``spans``, ``monitors``, ``modal`` and ``points`` fix the bridge's number of
@@ -358,6 +363,8 @@ def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, spans: int = 
     defaults of the shipped slave.  ``resources``: files for the bridge's resources folder.
     ``choices``: the choices (contact, end conditions, ...) as FMI Enumerations, the standard's,
     or as Integers 1 .. n for hosts that ignore Enumerations (libcosim, ecos; CHOICE_TYPES).
+    ``vehicle``: what VbiLinearVehicle is built for (its number of axles and DOFs, and its
+    start values): a preset name (vbi_kernels.vehicle.presets) or ``"A axles, N dofs"``.
     ``names`` limits the build to some model identifiers (default: all of ``FMUS``).
     An FMU file is always named ``<model identifier>.fmu``: build different axle counts
     into different folders.
@@ -376,7 +383,9 @@ def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, spans: int = 
         raise BuildError(f"unknown FMU(s) {unknown}: choose from {list(FMUS)}")
     newargs = {"VbiBridge": {"axles": axles, "spans": spans, "monitors": monitors, "modal": modal, "points": points,
                              "choices": choices},
-               "VbiVehicle": {"choices": choices}}
+               "VbiVehicle": {"choices": choices}, "VbiLinearVehicle": {"choices": choices, "vehicle": vehicle}}
+    if "VbiLinearVehicle" in names:
+        _check_vehicle(vehicle)
     out = Path(out)
     return {name: build_one(name, out, newargs.get(name, {}), force, kernels=kernels,
                             resources=resources if name == "VbiBridge" else ())
@@ -398,6 +407,31 @@ def ensure_fmus(axles: int, out=None, modal: int = MODAL_SLOTS, *, spans: int = 
     with build_lock():
         return build(Path(out), axles=axles, spans=spans, monitors=monitors, modal=modal, points=points,
                      names=MASTER_FMUS, choices=choices)
+
+
+def ensure_vehicle_fmu(n_axles: int, n_dofs: int, out=None, *, choices: str = CHOICE_TYPES[0]) -> Path:
+    """The path of a VbiLinearVehicle for vehicles of ``n_axles`` axles and ``n_dofs`` DOFs
+    (a master sets their matrices), in ``out`` (default build/fmus/vehicle-Aaxles-Ndofs, and
+    -integer), built if needed."""
+    spec = f"{n_axles} axles, {n_dofs} dofs"
+    if out is None:
+        out = DEFAULT_OUT / (f"vehicle-{n_axles}axles-{n_dofs}dofs" + (f"-{choices}" if choices != CHOICE_TYPES[0]
+                                                                      else ""))
+    with build_lock():
+        return build(Path(out), names=("VbiLinearVehicle",), choices=choices, vehicle=spec)["VbiLinearVehicle"]
+
+
+def _check_vehicle(spec):
+    """BuildError unless ``spec`` names a vehicle VbiLinearVehicle can be built for."""
+    shape = re.fullmatch(r"\s*(\d+)\s+axles?\s*,\s*(\d+)\s+dofs?\s*", str(spec), re.I)
+    try:
+        if shape:
+            of_shape(int(shape.group(1)), int(shape.group(2)))
+        else:
+            preset(spec)
+    except ParameterError as exc:
+        raise BuildError(f"vehicle = {spec!r}: {exc.reason} (a preset: {', '.join(PRESETS)}; "
+                         "or 'A axles, N dofs')") from None
 
 
 @contextlib.contextmanager
@@ -440,6 +474,10 @@ def main(argv=None, ssp_writer=None) -> int:
     parser.add_argument("--resource", action="append", default=[], metavar="FILE",
                         help="ship FILE in the bridge FMU's resources folder: a roughness profile that "
                              "rough_profile then names by its file name (repeatable)")
+    parser.add_argument("--vehicle", default=DEFAULT_LINEAR_VEHICLE,
+                        help="what VbiLinearVehicle is built for (its axles, DOFs and start values): a preset "
+                             f"(default {DEFAULT_LINEAR_VEHICLE}; paper-quarter-car, half-car, three-axle-truck, "
+                             "ice3-car) or 'A axles, N dofs'")
     parser.add_argument("--only", choices=sorted(FMUS), action="append", help="build only this FMU (repeatable)")
     parser.add_argument("--force", action="store_true", help="rebuild even if unchanged")
     parser.add_argument("--ssp", action="store_true",
@@ -450,7 +488,8 @@ def main(argv=None, ssp_writer=None) -> int:
         parser.error("--ssp: run build_fmus.py (it writes the SSPs with master.ssp)")
     try:
         paths = build(args.out, args.axles, args.force, spans=args.spans, monitors=args.monitors, modal=args.modal,
-                      points=args.points, names=args.only, resources=args.resource, choices=args.choices)
+                      points=args.points, names=args.only, resources=args.resource, choices=args.choices,
+                      vehicle=args.vehicle)
     except BuildError as exc:
         print(f"build_fmus: error: {exc}", file=sys.stderr)
         return 1

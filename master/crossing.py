@@ -14,7 +14,7 @@ from vbi_kernels.vehicle.kinematics import SpeedLaw
 
 from .state import AHEAD, GONE, State
 
-__all__ = ["Crossing"]
+__all__ = ["Crossing", "moving", "on_road"]
 
 
 @dataclass(frozen=True)
@@ -48,3 +48,18 @@ class Crossing:
         entering = np.flatnonzero((state.mode == AHEAD) & (self.t_enter <= t + tol))
         leaving = np.flatnonzero((state.mode != GONE) & (state.mode != AHEAD) & (self.t_leave <= t + tol))
         return entering, leaving
+
+
+def moving(axles, mode) -> list:
+    """The vehicles that are stepped (``axles``: each vehicle's slice of the axle arrays):
+    not wholly ahead of the bridge nor wholly past it."""
+    return [j for j, ax in enumerate(axles) if not (np.all(mode[ax] == AHEAD) or np.all(mode[ax] == GONE))]
+
+
+def on_road(axles, mode) -> np.ndarray:
+    """(n_axles,) bool: the axles off the bridge of the vehicles partly on it, which ride the
+    flat road (docs/vehicles.md, In a crossing)."""
+    road = np.zeros(len(mode), bool)
+    for j in moving(axles, mode):
+        road[axles[j]] = True
+    return road & ((mode == AHEAD) | (mode == GONE))

@@ -14,7 +14,7 @@ from vbi_kernels.common.steppers import INTEGRATORS
 from vbi_kernels.vehicle.phases import CONTACT_MODELS
 from vbi_kernels.vehicle.tyre import TYRE_LAWS
 
-__all__ = ["bridge_parameters", "vehicle_parameters", "bridge_slots", "CHOICES", "choice_value"]
+__all__ = ["bridge_parameters", "vehicle_parameters", "linear_vehicle_parameters", "bridge_slots", "CHOICES", "choice_value"]
 
 #: The FMUs' choices, their items in order of their values 1, 2, ... (fmus/*/README.md).  An
 #: Enumeration build declares them (fmi.fmi_value reads them there); an ``integer`` build
@@ -48,8 +48,8 @@ def bridge_slots(scenario) -> dict:
 
 def bridge_parameters(scenario, timing: str = "end") -> dict:
     """The bridge FMU's parameters for a Scenario (the same physics as the monolithic solver);
-    the axle loads W_i = (M1 + M2) g of the static reference in the order of scenario.vehicles
-    (the FMU's axle i is vehicle i).  Enumerations by item name; ``timing``: input_timing
+    the static axle loads W_i of the static reference, every vehicle's axles in turn (the
+    FMU's axle i is the fleet's axle i: LinearFleet).  Enumerations by item name; ``timing``: input_timing
     (``start`` for a plain master)."""
     beam = scenario.beam
     p = dict(left_end=beam.left, right_end=beam.right, n_modes=scenario.n_modes, damping=float(scenario.damping),
@@ -61,14 +61,34 @@ def bridge_parameters(scenario, timing: str = "end") -> dict:
     p["n_monitor_positions"] = len(extra)
     p.update({f"monitor_position_{k}": x for k, x in enumerate(extra, start=1)})
     p.update(fmu_values(scenario.roughness))   # ParameterError for a roughness the FMU cannot take
-    p.update({f"W_{i}": float((v.M1 + v.M2) * scenario.g) for i, v in enumerate(scenario.vehicles, start=1)})
+    p.update({f"W_{i}": float(w) for i, w in enumerate(scenario.linear_fleet().weight(scenario.g), start=1)})
     return p
 
 
 def vehicle_parameters(scenario, vehicle, timing: str = "end") -> dict:
-    """The vehicle FMU's parameters for one of a Scenario's vehicles; Enumerations by item name."""
-    p = dict(M1=vehicle.M1, M2=vehicle.M2, k=vehicle.k, c=vehicle.c, g=scenario.g, offset=vehicle.offset,
-             v0=scenario.speed.v0, a0=scenario.speed.a, x0=scenario.speed.x0, contact=scenario.contact,
+    """The 2-DOF vehicle FMU's (VbiVehicle) parameters for one of a Scenario's vehicles (a
+    model.Vehicle); Enumerations by item name."""
+    p = dict(M1=vehicle.M1, M2=vehicle.M2, k=vehicle.k, c=vehicle.c, offset=vehicle.offset)
+    return {**p, **_common(scenario, timing)}
+
+
+def linear_vehicle_parameters(scenario, vehicle, timing: str = "end") -> dict:
+    """The VbiLinearVehicle FMU's parameters for a LinearVehicle of a Scenario (a build for
+    its number of axles and DOFs, ``fmus.build.ensure_vehicle_fmu``): its matrices, the
+    translation, the axles' DOFs (counted from 1) and positions; Enumerations by item name."""
+    n = vehicle.n_dofs
+    p = {f"{name}_{i + 1}_{j + 1}": float(getattr(vehicle, name)[i, j]) for name in "MCK"
+         for i in range(n) for j in range(n)}
+    p.update({f"translation_{i + 1}": float(r) for i, r in enumerate(vehicle.translation)})
+    p.update({f"axle_dof_{a + 1}": int(d) + 1 for a, d in enumerate(vehicle.axle_dofs)})
+    p.update({f"axle_x_{a + 1}": float(x) for a, x in enumerate(vehicle.axle_x)})
+    p["offset"] = float(vehicle.offset)
+    return {**p, **_common(scenario, timing)}
+
+
+def _common(scenario, timing) -> dict:
+    """What every vehicle FMU takes of the scenario: gravity, speed law, contact, stepper."""
+    p = dict(g=scenario.g, v0=scenario.speed.v0, a0=scenario.speed.a, x0=scenario.speed.x0, contact=scenario.contact,
              integrator=scenario.integrator, theta=float(scenario.theta), substeps=1, input_timing=timing)
     if scenario.contact == "compliant":
         tyre = scenario.tyre

@@ -15,6 +15,7 @@ equations: the two agree to the coupling tolerance.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 import shutil
 import sys
 from dataclasses import dataclass, field, replace
@@ -23,15 +24,16 @@ import numpy as np
 from fmpy import extract
 from fmpy.fmi1 import FMICallException
 
-from fmus.build import MODAL_SLOTS, ensure_fmus
+from fmus.build import MODAL_SLOTS, ensure_fmus, ensure_vehicle_fmu
 from vbi_kernels.common.errors import ParameterError
+from vbi_kernels.vehicle.linear_impact import fleet_mobility
 
 from .state import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
 from .coupling import make_accelerator
 from .fmi import WARNING, Instance
-from .crossing import Crossing
-from .fmu_parameters import bridge_parameters, bridge_slots, vehicle_parameters
-from .impact import plastic_impulses
+from .crossing import Crossing, moving, on_road
+from .fmu_parameters import bridge_parameters, bridge_slots, linear_vehicle_parameters
+from .impact import plastic_on_deck
 from .solver import SolverError, solve
 
 __all__ = ["CosimSystem", "CosimState", "CouplingError", "CouplingStats", "SCHEMES", "modal_slots", "solve_cosim",
@@ -62,7 +64,7 @@ class CosimState(State):
     M: np.ndarray = None
     F_rate: np.ndarray = None   # dF/dt over the last step (N/s): the predictor of the next
     clocks: tuple = ()          # time of each vehicle FMU: one off the bridge is not stepped
-    udd: np.ndarray = None      # deck acceleration under each wheel (eq. 4), m/s^2
+    udd: np.ndarray = None      # deck acceleration under each axle (eq. 4), m/s^2
 
 
 @dataclass
@@ -110,19 +112,27 @@ class CosimSystem:
         self.acceleration = make_accelerator(acceleration)
         self._take(scenario)
         self.stats = CouplingStats(scheme if scheme != "implicit" else f"implicit/{self.acceleration.name}")
-        N = self.fleet.n
+        N = self.fleet.n_axles
         self.n_modal = modal_slots(scenario.n_modes)
         self.slots = bridge_slots(scenario)       # the bridge FMU's span and monitor slots
-        paths = ensure_fmus(N, fmu_dir, self.n_modal, **self.slots)
-        self._dirs = [extract(str(paths["VbiBridge"])), extract(str(paths["VbiVehicle"]))]
+        self.shapes = self._shapes(self.fleet)
+        bridge = ensure_fmus(N, fmu_dir, self.n_modal, **self.slots)["VbiBridge"]
+        vehicles = {shape: ensure_vehicle_fmu(*shape, None if fmu_dir is None else Path(fmu_dir) /
+                                              "vehicle-{}axles-{}dofs".format(*shape))
+                    for shape in sorted(set(self.shapes))}
+        self._dirs = [extract(str(bridge))]
+        unpacked = {}
+        for shape, path in vehicles.items():
+            unpacked[shape] = extract(str(path))
+            self._dirs.append(unpacked[shape])
         self._fmus = []
         self.fmu_warnings = []      # "instance: message", gathered when the FMUs are freed
         try:
-            self._bridge_fmu = Instance(str(paths["VbiBridge"]), self._dirs[0], "bridge")
+            self._bridge_fmu = Instance(str(bridge), self._dirs[0], "bridge")
             self._fmus.append(self._bridge_fmu)
             self._vehicle_fmus = []
-            for s in range(N):
-                inst = Instance(str(paths["VbiVehicle"]), self._dirs[1], f"vehicle{s}")
+            for j, shape in enumerate(self.shapes):
+                inst = Instance(str(vehicles[shape]), unpacked[shape], f"vehicle{j}")
                 self._fmus.append(inst)
                 self._vehicle_fmus.append(inst)
             self._initialize(scenario)
@@ -133,16 +143,27 @@ class CosimSystem:
         self._acc_key = None
 
     # -- set-up ------------------------------------------------------------------------
+    @staticmethod
+    def _shapes(fleet) -> tuple:
+        """(axles, DOFs) of each vehicle: the VbiLinearVehicle build it needs."""
+        return tuple((v.n_axles, v.n_dofs) for v in fleet.vehicles)
+
     def _take(self, scenario):
         """What the master itself knows of a scenario: the documented parameters it sets
         (vehicles, speed law, contact model, time grid), no model of the bridge."""
         self.scenario = scenario
-        self.fleet, self.speed, self.g = scenario.fleet(), scenario.speed, scenario.g
-        self.weight = self.fleet.weight(self.g)
-        # one axle and one body DOF per 2-DOF vehicle (the vehicle FMU's)
-        self.vehicle_of, self.axle_of = np.arange(self.fleet.n), np.zeros(self.fleet.n, int)
-        self.bodies_of = tuple(np.array([s]) for s in range(self.fleet.n))
-        self.body_labels = tuple((s, "z0") for s in range(self.fleet.n))   # as LinearVehicle.from_vehicle
+        fleet = self.fleet = scenario.linear_fleet()
+        self.speed, self.g = scenario.speed, scenario.g
+        self.weight = fleet.weight(self.g)
+        self.vehicle_of, self.axle_of = fleet.vehicle_of, fleet.local
+        self.bodies_of = tuple(np.arange(fleet.n_bodies)[fleet.bodies[j]] for j in fleet.vehicle_of)
+        self.body_labels = tuple((j, v.labels[d]) for j, v in enumerate(fleet.vehicles) for d in v.body_dofs)
+        self._axle_mass = fleet.axle_masses()
+        # the vehicles' own impulse mobility: from the matrices the master sets on their FMUs
+        self._own_mobility = fleet_mobility(fleet)
+        # each vehicle FMU's outputs q_i, qd_i, qdd_i in the order of its DOFs
+        self._q_names = [[f"{name}_{i}" for name in ("q", "qd", "qdd") for i in range(1, v.n_dofs + 1)]
+                         for v in fleet.vehicles]
         self.tyre = scenario.tyre if scenario.contact == "compliant" else None
         self.h_macro = scenario.crossing_time / scenario.steps
 
@@ -150,10 +171,10 @@ class CosimSystem:
         """Parameters, then the bridge's initialisation; what it says of itself (length, entry
         level, monitors, modes, points), then the vehicles' on the approach road."""
         t0 = min(self.speed.time_at(0.0, o) for o in self.fleet.offset)
-        N = self.fleet.n
+        N = self.fleet.n_axles
         self._bridge_fmu.set(bridge_parameters(scenario))
-        for s, inst in enumerate(self._vehicle_fmus):
-            inst.set(vehicle_parameters(scenario, scenario.vehicles[s]))
+        for j, inst in enumerate(self._vehicle_fmus):
+            inst.set(linear_vehicle_parameters(scenario, self.fleet.vehicles[j]))
         for inst in self._fmus:
             inst.fmu.setupExperiment(startTime=t0)
         x, v, a = self.speed.position(t0, self.fleet.offset), self.speed.speed(t0), self.speed.acceleration(t0)
@@ -163,10 +184,9 @@ class CosimSystem:
         if not problems:
             self._read_bridge_layout()
         # vehicles wait on a flat approach at the level of the deck's entry, in static
-        # equilibrium, as the monolithic solver puts them on at y1 = y2 = u(0)
-        for inst in self._vehicle_fmus:
-            problems += self._exit_initialisation(inst, {"u": getattr(self, "u_approach", 0.0), "ud": 0.0,
-                                                         "udd": 0.0})
+        # equilibrium, as the monolithic solver puts them on
+        for j, inst in enumerate(self._vehicle_fmus):
+            problems += self._exit_initialisation(inst, self._road_inputs(j))
         if problems:
             raise ParameterError("fmu parameters", problems, "rejected by the FMUs")
 
@@ -184,7 +204,7 @@ class CosimSystem:
     def _read_bridge_layout(self):
         """The bridge FMU's own description of itself (docs/interface.md): its length, the
         level of the approach road, the monitors, modes and deck points in use."""
-        b, N = self._bridge_fmu, self.fleet.n
+        b, N = self._bridge_fmu, self.fleet.n_axles
         self.length = float(b.get(["length"])[0])
         self.u_approach = float(b.get(["r_entry"])[0])
         self.crossing = Crossing(self.speed, self.fleet.offset, self.length)
@@ -222,14 +242,21 @@ class CosimSystem:
         scenario's parameters and a fresh initialisation; coupling settings (scheme,
         acceleration, tolerance) are kept and the statistics start again.  Unlike a new
         CosimSystem this instantiates nothing, so it leaks nothing (docs/pitfalls.md).
-        ``scenario`` must have as many vehicles as this system's FMUs were built for and at
-        most ``n_modal`` modes, spans and monitors (``slots``)."""
+        ``scenario`` must have vehicles of the same numbers of axles and DOFs as this
+        system's FMUs were built for, and at most ``n_modal`` modes, spans and monitors
+        (``slots``)."""
         if not self._fmus:
             raise RuntimeError("reconfigure: this CosimSystem is closed")
         n_old, n_new = self.fleet.n, len(scenario.vehicles)
         if n_new != n_old:
             raise ParameterError("vehicles", n_new, f"reconfigure needs the same number of vehicles as the "
                                  f"system's FMUs ({n_old}); build a new CosimSystem")
+        shapes = self._shapes(scenario.linear_fleet())
+        if shapes != self.shapes:
+            j = next(j for j, (a, b) in enumerate(zip(shapes, self.shapes)) if a != b)
+            raise ParameterError(f"vehicles[{j}]", "{} axles, {} DOFs".format(*shapes[j]),
+                                 "reconfigure needs vehicles of the numbers of axles and DOFs the system's FMUs "
+                                 "were built for ({} axles, {} DOFs); build a new CosimSystem".format(*self.shapes[j]))
         if scenario.n_modes > self.n_modal:
             raise ParameterError("n_modes", scenario.n_modes, f"reconfigure: the bridge FMU has {self.n_modal} "
                                  "modal outputs; build a new CosimSystem")
@@ -316,49 +343,67 @@ class CosimSystem:
         return peaks[:len(self.monitors)], peaks[len(self.monitors):]
 
     def kinetic_energy(self, state):
-        """The bridge's (its FMU's output) plus the wheels' on or over it (J)."""
-        return float(self._bridge_output_at(state, "kinetic")[0]) + state.wheel_energy(self.fleet.M1)
+        """The bridge's (its FMU's output) plus the axles' on or over it (J)."""
+        return float(self._bridge_output_at(state, "kinetic")[0]) + state.wheel_energy(self._axle_mass)
 
     def _plastic_impulses(self, state, s):
-        """(wheels, impulses) of a plastic impact of wheel s, from the bridge FMU's mobility
-        between the wheel points (the striking wheel first, then those in contact)."""
-        wheels = np.concatenate([[s], np.flatnonzero(state.mode == CONTACT)])
-        mobility = self._bridge_output_at(state, "mobility").reshape(self.fleet.n, self.fleet.n)
-        return wheels, plastic_impulses(mobility[np.ix_(wheels, wheels)], self.fleet.M1[wheels],
-                                        state.ud[s] - state.y1d[s])
+        """(axles, impulses) of a plastic impact of axle s (impact.plastic_on_deck), from the
+        bridge FMU's mobility between the axle points and the vehicles' own."""
+        mobility = self._bridge_output_at(state, "mobility").reshape(self.fleet.n_axles, self.fleet.n_axles)
+        J, axles, _ = plastic_on_deck(s, state.mode, on_road(self.fleet.axles, state.mode),
+                                      lambda deck: mobility[np.ix_(deck, deck)], self._own_mobility,
+                                      state.ud[s] - state.y1d[s])
+        return axles, J
 
     def plastic_impulse(self, state, s):
         """The plastic impulse (N s), the impact matching's starting point."""
         return float(self._plastic_impulses(state, s)[1][0])
 
     def plastic(self, state, s):
-        """The state just after a plastic impact of wheel s, the wheel back on the deck: the
-        re-attach instant with the impulses on the FMUs' J inputs (the deck's and the wheels'
-        velocities jump at its start).  One instant, as the monolithic jump and instant:
-        with Wilson a separate instant for the jump moves the accelerations once more
-        (measured: D_d 5e-5 apart)."""
-        wheels, J = self._plastic_impulses(state, s)
-        impulses = np.zeros(self.fleet.n)
-        impulses[wheels] = J
+        """The state just after a plastic impact of axle s, back on the deck: the re-attach
+        instant with the impulses on the FMUs' J inputs (the deck's and the axles'
+        velocities jump at its start; the road takes those of axles on it).  One instant, as
+        the monolithic jump and instant: with Wilson a separate instant for the jump moves
+        the accelerations once more (measured: D_d 5e-5 apart)."""
+        axles, J = self._plastic_impulses(state, s)
+        impulses = np.zeros(self.fleet.n_axles)
+        impulses[axles] = J
         return self.advance(state.with_axle(s, mode=CONTACT, pulse=None), 0.0, impulses)
 
     def initial_state(self) -> CosimState:
-        N = self.fleet.n
+        N, B = self.fleet.n_axles, self.fleet.n_bodies
         t0 = float(self.t_enter.min())
-        zN = np.zeros(N)
+        zN, zB = np.zeros(N), np.zeros(B)
         out = self._bridge_outputs()
-        return CosimState(t0, out["q"], out["qd"], np.zeros_like(out["q"]), *(zN,) * 9, np.full(N, AHEAD),
-                          (None,) * N, snapshots=tuple(inst.snapshot() for inst in self._fmus), clocks=(t0,) * N,
-                          udd=zN, **{k: v for k, v in out.items() if k not in ("q", "qd")})
+        return CosimState(t0, out["q"], out["qd"], np.zeros_like(out["q"]), zN, zN, zN, zB, zB, zB, zN, zN, zN,
+                          np.full(N, AHEAD), (None,) * N, snapshots=tuple(inst.snapshot() for inst in self._fmus),
+                          clocks=(t0,) * self.fleet.n, udd=zN, **{k: v for k, v in out.items() if k not in ("q", "qd")})
 
     def enter_and_leave(self, state, tol):
+        """Axles reaching the bridge come onto the deck, those past it onto the road; an
+        instant if anything changed (monolithic.CoupledSystem.enter_and_leave: a vehicle at
+        rest comes on with its static loads; one wholly past the bridge has no force)."""
         entering, leaving = self.crossing.arrivals(state, tol)
         if not (len(entering) or len(leaving)):
             return state
         mode, F = state.mode.copy(), state.F.copy()
+        for j in np.unique(self.vehicle_of[entering]):
+            ax = self.fleet.axles[j]
+            if np.all(mode[ax] == AHEAD):
+                F[ax] = self.weight[ax]
         mode[entering] = CONTACT if self.tyre is None else TYRE
-        mode[leaving], F[leaving] = GONE, 0.0
+        mode[leaving] = GONE
+        for j in np.unique(self.vehicle_of[leaving]):
+            if np.all(mode[self.fleet.axles[j]] == GONE):
+                F[self.fleet.axles[j]] = 0.0
         return self.instant(replace(state, mode=mode, F=F))
+
+    def _road_inputs(self, j) -> dict:
+        """Vehicle j's inputs on the flat road at the deck's entry level, every axle on it."""
+        axles = range(1, self.fleet.vehicles[j].n_axles + 1)
+        return {f"{name}_{a}": value for a in axles
+                for name, value in (("u", getattr(self, "u_approach", 0.0)), ("ud", 0.0), ("udd", 0.0), ("P", 0.0),
+                                    ("mode", 1))}
 
     def _is_step(self, h):
         """A macro step proper, not an instant (nor an event located at the bracket's start)."""
@@ -413,15 +458,17 @@ class CosimSystem:
         v0, a0 = float(self.speed.speed(t0)), float(self.speed.acceleration(t0))
         kinematics = {**{f"x_{i}": x0[i - 1] for i in self._idx}, **{f"v_{i}": v0 for i in self._idx},
                       **{f"a_{i}": a0 for i in self._idx}}
-        # vehicles off the bridge do not act on it: not stepped (one ahead rests on a flat
-        # road, so a late catch-up step is exact; one gone is left behind)
-        return _MacroStep(state=state, t0=t0, h=h, on=on, stepped=on | (mode == IMPACT),
+        # vehicles wholly off the bridge do not act on it: not stepped (one ahead rests on a
+        # flat road, so a late catch-up step is exact; one gone is left behind)
+        return _MacroStep(state=state, t0=t0, h=h, on=on, road=on_road(self.fleet.axles, mode),
+                          stepped=tuple(moving(self.fleet.axles, mode)),
                           unknown=np.flatnonzero((mode == CONTACT) | (mode == TYRE)),
                           kinematics=kinematics, fmu_mode=[FMU_MODE[int(m)] for m in mode],
-                          impulses=np.zeros(self.fleet.n) if impulses is None else np.asarray(impulses, dtype=float))
+                          impulses=np.zeros(self.fleet.n_axles) if impulses is None else np.asarray(impulses,
+                                                                                                     dtype=float))
 
     def _first_guess(self, step) -> np.ndarray:
-        """Wheel forces to pass first: on the approach the load on the road, in contact the
+        """Axle forces to pass first: on the approach the load on the road, in contact the
         last force (extrapolated at its last rate), in impact the pulse."""
         state, h, unknown, mode = step.state, step.h, step.unknown, step.state.mode
         F = np.where(mode == AHEAD, self.weight, 0.0)
@@ -438,34 +485,41 @@ class CosimSystem:
         if rollback:
             self.stats.rollbacks += 1
         self._bridge_fmu.restore(state.snapshots[0])
-        for s in np.flatnonzero(step.stepped):
-            self._vehicle_fmus[s].restore(state.snapshots[1 + s])
-            clock = state.clocks[s]
+        for j in step.stepped:
+            self._vehicle_fmus[j].restore(state.snapshots[1 + j])
+            clock = state.clocks[j]
             if clock < t0 - 1e-12 * max(1.0, t0):       # catch up on the flat approach
-                self._vehicle_fmus[s].set({"u": self.u_approach, "ud": 0.0, "udd": 0.0, "mode": 1, "P": 0.0})
-                self._vehicle_fmus[s].step(clock, t0 - clock)
+                self._vehicle_fmus[j].set(self._road_inputs(j))
+                self._vehicle_fmus[j].step(clock, t0 - clock)
 
     def _pass(self, step, F, rollback: bool = False):
         """One pass from the checkpoint: the bridge with the forces F, then the vehicles with
-        the deck it returns; (deck motion (3, N), contact forces p_c (N,))."""
+        the deck it returns (the road under axles off the bridge); (deck motion (3, N),
+        forces on the axles p_c (N,))."""
         self._checkpoint(step, rollback)
-        state, on, N = step.state, step.on, self.fleet.n
+        state, on, N = step.state, step.on, self.fleet.n_axles
         J = step.impulses   # set on every pass: a nonzero J acts at the start of every step
         self._bridge_fmu.set({**step.kinematics, **{f"F_{i}": F[i - 1] for i in self._idx},
-                              **{f"J_{i}": J[i - 1] for i in self._idx}})
+                              **{f"J_{i}": J[i - 1] * on[i - 1] for i in self._idx}})
         self._bridge_fmu.step(step.t0, step.h)
         deck = self._bridge_fmu.get([f"{q}_{i}" for q in ("u", "ud", "udd") for i in self._idx]).reshape(3, N)
         deck[:, ~on] = 0.0        # off the bridge: a flat, rigid road at the deck's entry level
         deck[0, ~on] = self.u_approach
         # Jacobi: the vehicles see the deck of the step's start, not this step's
         seen = np.vstack([state.u, state.ud, state.udd]) * on if self.scheme == "jacobi" else deck
+        if self.scheme == "jacobi":
+            seen[0, ~on] = self.u_approach
         pc = np.zeros(N)
-        for s in np.flatnonzero(step.stepped):
-            vehicle = self._vehicle_fmus[s]
-            vehicle.set({"u": seen[0, s], "ud": seen[1, s], "udd": seen[2, s], "mode": step.fmu_mode[s],
-                         "P": F[s] if state.mode[s] == IMPACT else 0.0, "J": J[s]})
+        for j in step.stepped:
+            vehicle, axles = self._vehicle_fmus[j], range(self.fleet.axles[j].start, self.fleet.axles[j].stop)
+            inputs = {}
+            for a, i in enumerate(axles, start=1):
+                inputs.update({f"u_{a}": seen[0, i], f"ud_{a}": seen[1, i], f"udd_{a}": seen[2, i],
+                               f"mode_{a}": step.fmu_mode[i], f"P_{a}": F[i] if state.mode[i] == IMPACT else 0.0,
+                               f"J_{a}": J[i]})
+            vehicle.set(inputs)
             vehicle.step(step.t0, step.h)
-            pc[s] = vehicle.get(["p_c"])[0]
+            pc[self.fleet.axles[j]] = vehicle.get([f"p_c_{a}" for a in range(1, len(axles) + 1)])
         return deck, pc
 
     def _residual(self, step, F, pc) -> float:
@@ -504,21 +558,26 @@ class CosimSystem:
 
     def _accept(self, step, F, deck) -> CosimState:
         """The accepted step: new snapshots and the outputs (vehicles not stepped keep theirs)."""
-        state, t1 = step.state, step.t1
+        state, t1, fleet = step.state, step.t1, self.fleet
         snaps = [self._bridge_fmu.snapshot()] + list(state.snapshots[1:])
         clocks = list(state.clocks)
-        vals = np.array([state.y1, state.y1d, state.y1dd, state.y2, state.y2d, state.y2dd])
-        for s in np.flatnonzero(step.stepped):
-            snaps[1 + s] = self._vehicle_fmus[s].snapshot()
-            clocks[s] = t1
-            vals[:, s] = self._vehicle_fmus[s].get(["y1", "y1d", "y1dd", "y2", "y2d", "y2dd"])
+        axle = np.array([state.y1, state.y1d, state.y1dd])
+        body = np.array([state.y2, state.y2d, state.y2dd])
+        road_force = np.zeros(fleet.n_axles)
+        for j in step.stepped:
+            inst = self._vehicle_fmus[j]
+            snaps[1 + j] = inst.snapshot()
+            clocks[j] = t1
+            q = inst.get(self._q_names[j]).reshape(3, -1).T        # (n_dofs, 3): q, qd, qdd
+            axle[:, fleet.axles[j]], body[:, fleet.bodies[j]] = (part.T for part in fleet.split(j, q))
+            road_force[fleet.axles[j]] = inst.get([f"p_c_{a}" for a in range(1, fleet.vehicles[j].n_axles + 1)])
         out = self._bridge_outputs()
         on = step.on
         u, ud, udd = (np.where(on, row, 0.0) for row in deck)
-        F_out = np.where(on, F, 0.0)
+        F_out = np.where(on, F, np.where(step.road, road_force, 0.0))
         rate = (F_out - state.F) / step.h if self._is_step(step.h) else state.F_rate
-        return replace(state, t=t1, F_rate=rate, clocks=tuple(clocks), udd=udd, y1=vals[0], y1d=vals[1],
-                       y1dd=vals[2], y2=vals[3], y2d=vals[4], y2dd=vals[5], u=u, ud=ud, F=F_out,
+        return replace(state, t=t1, F_rate=rate, clocks=tuple(clocks), udd=udd, y1=axle[0], y1d=axle[1],
+                       y1dd=axle[2], y2=body[0], y2d=body[1], y2dd=body[2], u=u, ud=ud, F=F_out,
                        snapshots=tuple(snaps), **out)
 
 
@@ -529,9 +588,10 @@ class _MacroStep:
     state: CosimState
     t0: float
     h: float
-    on: np.ndarray          # vehicles on the bridge
-    stepped: np.ndarray     # vehicles whose FMU steps (on the bridge, or in impact)
-    unknown: np.ndarray     # indices of the wheels whose force is iterated (contact, tyre)
+    on: np.ndarray          # axles on the bridge
+    road: np.ndarray        # axles on the road, of vehicles partly on the bridge
+    stepped: tuple          # vehicles whose FMU steps (partly or wholly on the bridge)
+    unknown: np.ndarray     # indices of the axles whose force is iterated (contact, tyre)
     kinematics: dict        # the bridge FMU's x_i, v_i, a_i at the step's start
     fmu_mode: list          # the vehicle FMUs' mode input
     impulses: np.ndarray    # the FMUs' J inputs: impulses at the step's start (N s), mostly 0

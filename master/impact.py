@@ -19,7 +19,9 @@ from scipy.optimize import minimize
 
 from vbi_kernels.common.errors import ParameterError, check_positive, check_whole
 
-__all__ = ["plastic_impulses", "Pulse", "ImpactSettings", "ImpactOutcome", "ImpactSolution", "compatibility", "match_impact"]
+from .state import CONTACT
+
+__all__ = ["plastic_impulses", "plastic_on_deck", "Pulse", "ImpactSettings", "ImpactOutcome", "ImpactSolution", "compatibility", "match_impact"]
 
 PULSE_SHAPES = ("linear", "sine")
 # the constraints of compatibility(), one slot each for SLSQP
@@ -226,6 +228,22 @@ def recontact_criteria(y1: float, u: float, s: ImpactSettings, slack: float = 1e
     if y1 <= 0 <= u:
         return max(u, abs(y1)) <= s.zeta4
     return abs(y1 - u) <= s.zeta4
+
+
+def plastic_on_deck(s: int, mode, road, deck_mobility, own, approach: float):
+    """The impulses of a perfectly plastic impact of axle ``s`` (docs/vehicles-impact.md), for
+    both systems: (impulses J, axle indices, the first ``n_deck`` of them on the deck).
+
+    The striking axle and those in rigid contact (``mode``) meet the deck, whose mobility
+    between their points ``deck_mobility(indices)`` gives (1/kg); the axles on the flat road
+    (``road``, bool per axle) are held by it, a rigid road of no mobility.  ``own``: the
+    fleet's own mobility over all axles (``linear_impact.fleet_mobility``); ``approach``:
+    the deck's minus the axle's velocity (m/s)."""
+    deck = np.concatenate([[s], np.flatnonzero(np.asarray(mode) == CONTACT)]).astype(int)
+    axles = np.concatenate([deck, np.flatnonzero(road)]).astype(int)
+    mobility = np.zeros((len(axles), len(axles)))
+    mobility[:len(deck), :len(deck)] = deck_mobility(deck)
+    return plastic_impulses(mobility, np.asarray(own)[np.ix_(axles, axles)], approach), axles, len(deck)
 
 
 def plastic_impulses(mobility, own, approach: float) -> np.ndarray:

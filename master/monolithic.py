@@ -15,8 +15,9 @@ Each step is affine in F_1, so the monolithic solver evaluates it once with batc
 (F_1 = 0 and one column per axle force) and solves the interface exactly; the co-simulation
 master solves the same equations by iteration through the FMUs.  Axles in flight carry no
 force; an axle in the impact phase carries the prescribed pulse.  An axle of a vehicle
-that is partly on the bridge rides the rigid flat road before and after it (held at 0,
-its road force kept in F); a vehicle wholly off the bridge is not stepped (docs/vehicles.md,
+that is partly on the bridge rides the rigid flat road before and after it, at the deck's
+level at its entry r(0) (held there, or on its tyre with compliant contact; its road
+force kept in F); a vehicle wholly off the bridge is not stepped (docs/vehicles.md,
 Entry and exit).
 """
 from __future__ import annotations
@@ -24,19 +25,17 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from scipy.linalg import block_diag
-
 from fmus.build import DECK_POINTS
 from vbi_kernels.bridge.modal import ModalBridge
 from vbi_kernels.bridge.static import StaticReference
 from vbi_kernels.vehicle.linear import LinearFleet
-from vbi_kernels.vehicle.linear_impact import apply_impulses, vehicle_mobility
+from vbi_kernels.vehicle.linear_impact import apply_impulses, fleet_mobility
 from vbi_kernels.vehicle.linear_phases import LinearState, phase_step
 from vbi_kernels.vehicle.phases import CONTACT as HELD, IMPACT as DRIVEN, Inputs
 from vbi_kernels.vehicle.tyre import tyre_force
 
-from .crossing import Crossing
-from .impact import plastic_impulses
+from .crossing import Crossing, moving as moving_vehicles, on_road
+from .impact import plastic_on_deck
 from .state import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
 
 __all__ = ["CoupledSystem"]
@@ -66,7 +65,9 @@ class CoupledSystem:
         self.deck_points = np.linspace(0.0, self.length, DECK_POINTS)
         self._axle_mass = fleet.axle_masses()
         # E^T M^-1 E of every vehicle, block-diagonal over the fleet's axles (1/kg)
-        self._own_mobility = block_diag(*(vehicle_mobility(v) for v in fleet.vehicles))
+        self._own_mobility = fleet_mobility(fleet)
+        # the flat road before and after the bridge, at the deck's level at its entry
+        self.road_level = float(bridge.roughness(np.zeros(1))[0][0])
         # the vehicles in groups of equal matrices, stepped together in one batch
         self._kinds = [np.flatnonzero(np.array(fleet.kind) == k) for k in sorted(set(fleet.kind))]
 
@@ -120,19 +121,14 @@ class CoupledSystem:
         """Sorted entry and exit times of all axles (s)."""
         return self.crossing.kinematic_times()
 
-    def _moving(self, mode) -> list:
-        """The vehicles that are stepped: not wholly ahead of the bridge nor wholly past it."""
-        return [j for j, ax in enumerate(self.fleet.axles)
-                if not (np.all(mode[ax] == AHEAD) or np.all(mode[ax] == GONE))]
-
     def enter_and_leave(self, state: State, tol: float) -> State:
         """Axles reaching the bridge at ``state.t`` come onto the deck, those reaching its
         far end onto the flat road beyond; an instant (see ``instant``) if anything changed.
 
         A vehicle's first axle finds it at rest: it comes on in static equilibrium relative
         to the deck (the axle at u, the bodies where they rest on it, every axle with its
-        static load).  An axle of a vehicle already moving keeps its road force and is put
-        at u; in rigid contact the instant then gives it the deck's velocity u' (for an
+        static load).  An axle of a vehicle already moving keeps its road force and, in
+        rigid contact, is put at u; the instant then gives it the deck's velocity u' (for an
         assembled vehicle over a support that is the perfectly plastic impact of the axle:
         docs/vehicles.md, Entry and exit).  A vehicle whose last axle leaves is no longer
         stepped, its forces 0."""
@@ -151,10 +147,11 @@ class CoupledSystem:
                 mine = self.vehicle_of[entering] == j
                 if np.all(mode[ax] == AHEAD):      # at rest on the approach: its static loads
                     F[ax] = self.weight[ax]
-                    y = y1[ax].copy()
+                    y = np.full(fleet.vehicles[j].n_axles, self.road_level)
                     y[self.axle_of[entering[mine]]] = u[mine]
-                    y2[body], y2d[body] = self._rest_on(j, y), 0.0
-                y1[entering[mine]] = u[mine]
+                    y1[ax], y2[body], y2d[body] = y, self._rest_on(j, y), 0.0
+                if self.tyre is None:              # rigid contact: at u; a tyre keeps its axle's height
+                    y1[entering[mine]] = u[mine]
             mode[entering] = CONTACT if self.tyre is None else TYRE
         mode[leaving] = GONE
         for j in np.unique(self.vehicle_of[leaving]):
@@ -179,22 +176,24 @@ class CoupledSystem:
         st = self.stepper
         t0, t1 = state.t, state.t + h
         mode = state.mode
+        road = on_road(self.fleet.axles, mode)       # on the flat road at the deck's entry level
         C = np.flatnonzero(mode == CONTACT)          # rigid contact: y = u
         T = np.flatnonzero(mode == TYRE)             # compliant contact: the axle on its tyre
+        R = np.flatnonzero(road) if self.tyre is not None else np.zeros(0, int)   # on its tyre on the road
         A = np.flatnonzero((mode == FLIGHT) | (mode == IMPACT))   # off the deck: P = 0 or the pulse
-        X = np.concatenate([C, T])                   # axles whose force is an unknown
+        X = np.concatenate([C, T, R])                # axles whose force is an unknown
         # an axle's force goes linearly from its value at the start to the end's, also one
         # leaving the deck (from the p it had there to 0, as the FMUs see it)
-        loaded = np.concatenate([X, A])
-        nC, nX = len(C), len(X)
+        loaded = np.concatenate([C, T, A])           # the axles on the deck
+        nC, nD, nX = len(C), len(C) + len(T), len(X)
 
         # Batch columns: F_1 = 0, then each unknown axle force in turn set to its static load;
         # the step is affine in F_1, so the columns give it exactly.
         scale = self.weight[X]
-        F1 = np.zeros((len(loaded), 1 + nX))
-        F1[:nX, 1:] = np.diag(scale)
+        G = np.zeros((nX, 1 + nX))
+        G[:, 1:] = np.diag(scale)
         P1 = np.array([state.pulses[s](t1) if mode[s] == IMPACT else 0.0 for s in A])
-        F1[nX:, :] = P1[:, None]
+        F1 = np.vstack([G[:nD], np.repeat(P1[:, None], 1 + nX, axis=1)])
         # ModalBridge.advance with one sub-step, the loaded axles' positions from the speed
         # law itself (advance's x0 + v0 s + a0 s^2/2 rounds differently: located events move)
         x_tau = self.positions(t0 + st.theta * h)[loaded]
@@ -203,19 +202,20 @@ class CoupledSystem:
         x1, v1, a1 = self.positions(t1), self.speed.speed(t1), self.speed.acceleration(t1)
         u, ud, udd = self.bridge.surface(q, qd, qdd, x1[loaded], v1, a1)
 
-        # the vehicles: axles in contact ride the surface, the others carry their force (the
-        # tyres' as unknown columns), the axles off the bridge ride the flat road
+        # the vehicles: axles in contact ride the surface, those on the road the road, the
+        # others carry their force (the tyres' as unknown columns)
         width = F1.shape[1]
         n_axles = self.fleet.n_axles
         ends = np.zeros((4, n_axles, width))
+        ends[0][road] = self.road_level
         for k, arr in enumerate((u, ud, udd)):
             ends[k][C] = arr[:nC]
-        ends[3][T], ends[3][A] = F1[nC:nX], F1[nX:]
+        ends[3][T], ends[3][R], ends[3][A] = G[nC:nD], G[nD:], F1[nD:]
         phases = np.full(n_axles, HELD)
-        phases[T], phases[A] = DRIVEN, DRIVEN
+        phases[T], phases[R], phases[A] = DRIVEN, DRIVEN, DRIVEN
         vehicles = self._vehicle_columns(state, h, phases, ends, width)
         cols = dict(q=q, qd=qd, qdd=qdd, u=u, ud=ud, **vehicles)
-        F_x = self._interface(cols, C, T, scale)
+        F_x = self._interface(cols, C, np.concatenate([T, R]), scale, nD)
         if nX:
             weights = F_x / scale
 
@@ -243,7 +243,7 @@ class CoupledSystem:
         fleet = self.fleet
         out = {name: np.repeat(getattr(state, name)[:, None], width, axis=1)
                for name in AXLE_MOTION + BODY_MOTION + ("F",)}
-        moving = set(self._moving(state.mode))
+        moving = set(moving_vehicles(fleet.axles, state.mode))
         for kind in self._kinds:
             groups = {}
             for j in kind:
@@ -263,9 +263,11 @@ class CoupledSystem:
                     out["F"][fleet.axles[j]] = end.p[:, i]
         return out
 
-    def _interface(self, cols, C, T, scale):
+    def _interface(self, cols, C, T, scale, nD):
         """Solve F_1 = p(F_1) (rigid, eq. 1) and F_1 = tyre force (compliant) from the
-        batch columns: directly when all axles are rigid, else by Newton's method."""
+        batch columns: directly when all axles are rigid, else by Newton's method.  ``T``:
+        the axles on tyres, on the deck (the surface's columns: cols u, ud rows nC .. nD)
+        and then on the road (at ``road_level``, still)."""
         nC, nX = len(C), len(C) + len(T)
         if nX == 0:
             return np.zeros(0)
@@ -279,8 +281,12 @@ class CoupledSystem:
         if not len(T):
             return np.linalg.solve(np.eye(nC) - dpc, pc0)
 
-        e0, de = affine(cols["u"][nC:nX] - cols["y1"][T])
-        ed0, ded = affine(cols["ud"][nC:nX] - cols["y1d"][T])
+        width = cols["y1"].shape[-1]
+        still = np.zeros((nX - nD, width))
+        surface = {k: np.concatenate([np.broadcast_to(cols[k][nC:nD], (nD - nC, width)), still + level], axis=0)
+                   for k, level in (("u", self.road_level), ("ud", 0.0))}
+        e0, de = affine(surface["u"] - cols["y1"][T])
+        ed0, ded = affine(surface["ud"] - cols["y1d"][T])
         weight_t = self.weight[T]
         F = np.concatenate([pc0, weight_t])
         for _ in range(MAX_NEWTON):
@@ -304,18 +310,16 @@ class CoupledSystem:
         axles couple through the deck's mobility and, within a vehicle, through its own
         (E^T M^-1 E: none for a diagonal M).  Returns (impulses, axle indices, modal
         velocity change (n,))."""
-        mode = state.mode
-        moving = np.zeros(len(mode), bool)
-        for j in self._moving(mode):
-            moving[self.fleet.axles[j]] = True
-        road = np.flatnonzero(moving & ((mode == AHEAD) | (mode == GONE)))
-        deck = np.concatenate([[s], np.flatnonzero(mode == CONTACT)]).astype(int)
-        axles = np.concatenate([deck, road]).astype(int)
-        phi = self.bridge.modes.shapes(self.positions(state.t)[deck], (0,))[0]
-        mobility = np.zeros((len(axles), len(axles)))
-        mobility[:len(deck), :len(deck)] = phi.T @ (phi / self.bridge.modes.mass[:, None])
-        J = plastic_impulses(mobility, self._own_mobility[np.ix_(axles, axles)], state.ud[s] - state.y1d[s])
-        return J, axles, -(phi @ J[:len(deck)]) / self.bridge.modes.mass
+        phi = None
+
+        def deck_mobility(deck):
+            nonlocal phi
+            phi = self.bridge.modes.shapes(self.positions(state.t)[deck], (0,))[0]
+            return phi.T @ (phi / self.bridge.modes.mass[:, None])
+
+        J, axles, n_deck = plastic_on_deck(s, state.mode, on_road(self.fleet.axles, state.mode), deck_mobility,
+                                           self._own_mobility, state.ud[s] - state.y1d[s])
+        return J, axles, -(phi @ J[:n_deck]) / self.bridge.modes.mass
 
     def plastic_impulse(self, state: State, s: int) -> float:
         """The impulse (N s) of a perfectly plastic impact of axle s."""

@@ -1,6 +1,7 @@
 """A scenario's bridge and vehicle FMUs as an SSP 1.0 package (``.ssp``) for other FMI masters.
 
-The package holds the two FMUs (one vehicle FMU, one component per vehicle), the connections
+The package holds the FMUs (the bridge; VbiVehicle for the paper's 2-DOF vehicles, else a
+VbiLinearVehicle per number of axles and DOFs; one component per vehicle), the connections
 of docs/interface.md and the parameter values of the same physics as our master's
 (``fmu_parameters``), with the FMI standard's input timing: any fixed-step master (libcosim,
 ecos, fmpy's SSP reader) runs it.  Such a master exchanges once per step, so only compliant
@@ -25,12 +26,12 @@ from xml.sax.saxutils import quoteattr
 
 from fmpy import read_model_description
 
-from fmus.build import build, ensure_fmus
+from fmus.build import build, ensure_fmus, ensure_vehicle_fmu
 from vbi_kernels.common.errors import ParameterError
 from vbi_kernels.vehicle.tyre import Tyre
 
 from .fmi import fmi_value
-from .fmu_parameters import bridge_parameters, bridge_slots, vehicle_parameters
+from .fmu_parameters import bridge_parameters, bridge_slots, linear_vehicle_parameters, vehicle_parameters
 from .scenario import preset
 
 __all__ = ["connections", "component_values", "write_ssp", "package", "paper_ssp_scenario", "start_time",
@@ -69,13 +70,14 @@ MAX_TYRE_STEP = 0.3
 
 
 def tyre_step(scenario) -> float:
-    """omega_t h of the stiffest wheel on its tyre: omega_t = sqrt(k / M1), k the tyre's
-    stiffness at its static deflection (Hertz: n W / delta_s), h the scenario's step."""
+    """omega_t h of the stiffest axle on its tyre: omega_t = sqrt(k / m_a), m_a the axle's
+    unsprung mass (the 2-DOF vehicle's M1), k the tyre's stiffness at its static deflection
+    under the axle's static load W_a (Hertz: n W_a / delta_s), h the scenario's step."""
     tyre, h, worst = scenario.tyre, scenario.crossing_time / scenario.steps, 0.0
-    for v in scenario.vehicles:
-        weight = (v.M1 + v.M2) * scenario.g
+    fleet = scenario.linear_fleet()
+    for weight, mass in zip(fleet.weight(scenario.g), fleet.axle_masses()):
         k = tyre.stiffness if tyre.law == "linear" else tyre.exponent * weight / tyre.static_deflection(weight)
-        worst = max(worst, math.sqrt(k / v.M1) * h)
+        worst = max(worst, math.sqrt(k / mass) * h)
     return worst
 
 
@@ -85,16 +87,21 @@ def write_paper_ssps(out, fmu_dir=None) -> list:
             for name, steps in PAPER_CASES]
 
 
-def connections(n: int) -> list:
-    """(from component, output, to component, input) for a bridge of ``n`` axles and vehicles
-    ``vehicle1`` .. ``vehicleN`` (docs/interface.md): the contact force and the axle's
-    kinematics to the bridge, the deck surface under the axle back."""
-    links = []
-    for i in range(1, n + 1):
-        v = f"vehicle{i}"
-        links += [(v, "p_c", "bridge", f"F_{i}"), (v, "x", "bridge", f"x_{i}"), (v, "v", "bridge", f"v_{i}"),
-                  (v, "a", "bridge", f"a_{i}"), ("bridge", f"u_{i}", v, "u"), ("bridge", f"ud_{i}", v, "ud"),
-                  ("bridge", f"udd_{i}", v, "udd")]
+def connections(n, axles=None) -> list:
+    """(from component, output, to component, input) for vehicles ``vehicle1`` .. ``vehicleN``
+    on a bridge (docs/interface.md): each axle's contact force and kinematics to the bridge's
+    axle slot, the deck surface under it back.  ``axles``: each vehicle's number of axles
+    (VbiLinearVehicle, its variables ``_a``, the slots every vehicle's axles in turn); None:
+    2-DOF vehicles (VbiVehicle), one slot each."""
+    links, i = [], 0
+    for j, count in enumerate([None] * n if axles is None else axles, start=1):
+        v = f"vehicle{j}"
+        for a in range(1, (count or 1) + 1):
+            i += 1
+            own = "" if count is None else f"_{a}"
+            links += [(v, f"p_c{own}", "bridge", f"F_{i}"), (v, f"x{own}", "bridge", f"x_{i}"),
+                      (v, "v", "bridge", f"v_{i}"), (v, "a", "bridge", f"a_{i}"), ("bridge", f"u_{i}", v, f"u{own}"),
+                      ("bridge", f"ud_{i}", v, f"ud{own}"), ("bridge", f"udd_{i}", v, f"udd{own}")]
     return links
 
 
@@ -107,21 +114,22 @@ def component_values(scenario) -> dict:
                              "which cannot run rigid contact (separation and impact need the iterating master: "
                              "vbi-cosim run); give the scenario a tyre (contact = compliant)")
     t0 = start_time(scenario)
-    speed, fleet = scenario.speed, scenario.fleet()
+    speed, fleet = scenario.speed, scenario.linear_fleet()
     x, weight = speed.position(t0, fleet.offset), fleet.weight(scenario.g)
     bridge = bridge_parameters(scenario, timing="start")
-    for i in range(len(scenario.vehicles)):
+    for i in range(fleet.n_axles):
         bridge.update({f"x_{i + 1}": float(x[i]), f"v_{i + 1}": float(speed.speed(t0)),
                        f"a_{i + 1}": float(speed.acceleration(t0)), f"F_{i + 1}": float(weight[i])})
     values = {"bridge": bridge}
-    for i, vehicle in enumerate(scenario.vehicles, start=1):
-        values[f"vehicle{i}"] = vehicle_parameters(scenario, vehicle, timing="start")
+    for j, vehicle in enumerate(scenario.vehicles):
+        values[f"vehicle{j + 1}"] = (vehicle_parameters(scenario, vehicle, timing="start") if scenario.two_dof else
+                                     linear_vehicle_parameters(scenario, fleet.vehicles[j], timing="start"))
     return values
 
 
 def start_time(scenario) -> float:
     """When the first axle reaches the deck (s)."""
-    return min(scenario.speed.time_at(0.0, v.offset) for v in scenario.vehicles)
+    return min(scenario.speed.time_at(0.0, o) for o in scenario.linear_fleet().offset)
 
 
 def _profile(scenario):
@@ -132,14 +140,24 @@ def _profile(scenario):
 
 
 def _fmus(scenario, fmu_dir, profile, scratch):
-    """The bridge and vehicle FMUs for the scenario, their choices as Integers (libcosim and
-    ecos ignore Enumerations); a measured ``profile`` is shipped in the bridge FMU's
-    resources (rough_profile then names its file), built in ``fmu_dir`` or else ``scratch``."""
-    n, slots = len(scenario.vehicles), bridge_slots(scenario)
+    """The bridge FMU and each vehicle's FMU for the scenario, their choices as Integers
+    (libcosim and ecos ignore Enumerations): VbiVehicle for 2-DOF vehicles, else a
+    VbiLinearVehicle per number of axles and DOFs.  A measured ``profile`` is shipped in
+    the bridge FMU's resources (rough_profile then names its file), built in ``fmu_dir``
+    or else ``scratch``.  Returns (bridge, [vehicle FMU of each vehicle])."""
+    fleet, slots = scenario.linear_fleet(), bridge_slots(scenario)
     lean = dict(modal=scenario.n_modes, points=0, choices="integer", **slots)   # the outputs a host records
     if profile is None:
-        return ensure_fmus(n, fmu_dir, **lean)
-    return build(Path(fmu_dir or scratch), axles=n, resources=[profile], **lean)
+        fmus = ensure_fmus(fleet.n_axles, fmu_dir, **lean)
+    else:
+        fmus = build(Path(fmu_dir or scratch), axles=fleet.n_axles, resources=[profile], **lean)
+    if scenario.two_dof:
+        return fmus["VbiBridge"], [fmus["VbiVehicle"]] * fleet.n
+    shapes = {(v.n_axles, v.n_dofs) for v in fleet.vehicles}
+    built = {shape: ensure_vehicle_fmu(*shape, None if fmu_dir is None else Path(fmu_dir) /
+                                       "vehicle-{}axles-{}dofs-integer".format(*shape), choices="integer")
+             for shape in shapes}
+    return fmus["VbiBridge"], [built[(v.n_axles, v.n_dofs)] for v in fleet.vehicles]
 
 
 def write_ssp(path, scenario, *, fmu_dir=None) -> Path:
@@ -149,10 +167,10 @@ def write_ssp(path, scenario, *, fmu_dir=None) -> Path:
     values = component_values(scenario)
     profile = _profile(scenario)
     with tempfile.TemporaryDirectory(prefix="vbi-ssp-fmus-") as scratch:
-        fmus = _fmus(scenario, fmu_dir, profile, scratch)
+        bridge, vehicles = _fmus(scenario, fmu_dir, profile, scratch)
         if profile is not None:
             values["bridge"]["rough_profile"] = Path(profile).name
-        components = {name: (fmus["VbiBridge"] if name == "bridge" else fmus["VbiVehicle"], vals)
+        components = {name: (bridge if name == "bridge" else vehicles[int(name[len("vehicle"):]) - 1], vals)
                       for name, vals in values.items()}
         return _pack_scenario(path, scenario, values, components)
 
@@ -160,13 +178,17 @@ def write_ssp(path, scenario, *, fmu_dir=None) -> Path:
 def _pack_scenario(path, scenario, values, components) -> Path:
     """``package`` for a scenario: its connections, recorded outputs and crossing."""
     n_monitors = len(scenario.beam.spans) + values["bridge"]["n_monitor_positions"]
+    fleet = scenario.linear_fleet()
+    axles = None if scenario.two_dof else [v.n_axles for v in fleet.vehicles]
+    own = {f"vehicle{j + 1}": list(RECORDED_VEHICLE) if axles is None else [f"q_{i}" for i in range(1, v.n_dofs + 1)]
+           for j, v in enumerate(fleet.vehicles)}
     recorded = {name: ([f"{q}_{k}" for k in range(1, n_monitors + 1) for q in RECORDED_BRIDGE] if name == "bridge"
-                       else list(RECORDED_VEHICLE)) for name in values}
+                       else own[name]) for name in values}
     t0 = start_time(scenario)
     h = scenario.crossing_time / scenario.steps
     text = (f"vbi-cosim: {len(scenario.vehicles)} vehicle(s) crossing a {len(scenario.beam.spans)}-span bridge, "
             f"compliant contact; the scenario's step: {h:.6g} s")
-    return package(path, components, connections(len(scenario.vehicles)), recorded,
+    return package(path, components, connections(len(scenario.vehicles), axles), recorded,
                    (t0, t0 + scenario.crossing_time), name=getattr(scenario, "name", None) or "vbi", description=text)
 
 

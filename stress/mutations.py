@@ -33,6 +33,7 @@ IMPACT = "tests/test_impact_checks.py"
 REFS = "tests/test_references.py"
 MULTI_AXLE = "tests/test_multi_axle.py"
 EXAMPLES = "tests/test_examples.py"
+COSIM_MULTI_AXLE = "tests/test_cosim_multi_axle.py"
 COSIM = "tests/test_cosim.py"
 FMU_B = "tests/test_fmu_bridge.py"
 FMU_V = "tests/test_fmu_vehicle.py"
@@ -217,13 +218,13 @@ MUTATIONS = (
              "sign", "rigid-contact interface F1 = p_c(F1) solved with the sensitivity's sign flipped",
              (MONO, FMU_V)),
     Mutation("coupled-plastic-deck-impulse-sign", "master/monolithic.py",
-             "return J, axles, -(phi @ J[:len(deck)]) / self.bridge.modes.mass",
-             "return J, axles, (phi @ J[:len(deck)]) / self.bridge.modes.mass",
+             "return J, axles, -(phi @ J[:n_deck]) / self.bridge.modes.mass",
+             "return J, axles, (phi @ J[:n_deck]) / self.bridge.modes.mass",
              "sign", "plastic impact pushes the deck up instead of down (momentum not balanced)",
              (MONO, IMPACT)),
     Mutation("coupled-plastic-mobility-2m", "master/monolithic.py",
-             "mobility[:len(deck), :len(deck)] = phi.T @ (phi / self.bridge.modes.mass[:, None])",
-             "mobility[:len(deck), :len(deck)] = phi.T @ (phi / (2 * self.bridge.modes.mass[:, None]))",
+             "return phi.T @ (phi / self.bridge.modes.mass[:, None])",
+             "return phi.T @ (phi / (2 * self.bridge.modes.mass[:, None]))",
              "factor", "the deck's point mobility halved in the plastic impulse (effective mass doubled)",
              (MONO, IMPACT)),
     Mutation("linear-tyre-sensitivity-one-sided", "vbi_kernels/vehicle/linear_phases.py",
@@ -237,13 +238,13 @@ MUTATIONS = (
              "index", "every axle of a vehicle at its front axle: the wheelbase lost (loads, entry times)",
              (MULTI_AXLE, EXAMPLES)),
     Mutation("road-axles-free", "master/monolithic.py",
-             "phases[T], phases[A] = DRIVEN, DRIVEN",
-             "phases[T], phases[A] = DRIVEN, DRIVEN; phases[(state.mode == AHEAD) | (state.mode == GONE)] = DRIVEN",
+             "phases[T], phases[R], phases[A] = DRIVEN, DRIVEN, DRIVEN",
+             "phases[T], phases[R], phases[A] = DRIVEN, DRIVEN, DRIVEN; phases[road] = DRIVEN",
              "coupling", "an axle of a moving vehicle off the bridge is left free (falls) instead of riding the road",
              (MULTI_AXLE,)),
     Mutation("entry-bodies-not-at-rest-on-the-deck", "master/monolithic.py",
-             "y2[body], y2d[body] = self._rest_on(j, y), 0.0",
-             "y2d[body] = 0.0",
+             "y1[ax], y2[body], y2d[body] = y, self._rest_on(j, y), 0.0",
+             "y1[ax], y2d[body] = y, 0.0",
              "coupling", "a vehicle's first axle comes onto a raised deck with the bodies left at the road's height",
              (MULTI_AXLE, MONO)),
 
@@ -258,11 +259,32 @@ MUTATIONS = (
              "factor", "the vehicle FMU's impulse input doubled on the wheel",
              (VEHICLE, FMU_V, "tests/test_cosim.py::test_plastic_impacts_through_the_fmus_equal_the_monolithic_solver")),
     Mutation("cosim-plastic-no-cross-terms", "master/fmu_system.py",
-             "return wheels, plastic_impulses(mobility[np.ix_(wheels, wheels)], self.fleet.M1[wheels],",
-             "return wheels, plastic_impulses(np.diag(np.diag(mobility)[wheels]), self.fleet.M1[wheels],",
+             "lambda deck: mobility[np.ix_(deck, deck)], self._own_mobility,",
+             "lambda deck: np.diag(np.diag(mobility)[deck]), self._own_mobility,",
              "coupling", "the plastic impulse through the FMUs ignores the mobility between wheels (only the "
              "diagonal): wrong with two wheels on the deck",
-             ("tests/test_cosim.py::test_plastic_impacts_through_the_fmus_equal_the_monolithic_solver",)),
+             ("tests/test_cosim.py::test_plastic_impacts_through_the_fmus_equal_the_monolithic_solver",
+              COSIM_MULTI_AXLE)),
+    Mutation("cosim-road-force-lost", "master/fmu_system.py",
+             "F_out = np.where(on, F, np.where(step.road, road_force, 0.0))",
+             "F_out = np.where(on, F, 0.0)",
+             "coupling", "the co-simulation forgets the road's force on the axles off the bridge of a vehicle "
+             "partly on it (the Result's contact forces there 0)", (COSIM_MULTI_AXLE,)),
+    Mutation("road-tyres-rigid", "master/monolithic.py",
+             "R = np.flatnonzero(road) if self.tyre is not None else np.zeros(0, int)",
+             "R = np.zeros(0, int)",
+             "coupling", "with compliant contact the monolithic solver holds the axles on the road rigidly "
+             "instead of on their tyres (the FMUs' tyres ride the road)", (COSIM_MULTI_AXLE,)),
+    Mutation("linear-fmu-sensitivity-transposed", "fmus/linear_vehicle/vbi_linear_vehicle_fmu.py",
+             "getter=lambda a=a, c=4 * (b - 1) + k: self._read_sensitivity(a - 1, c),",
+             "getter=lambda a=b, c=4 * (a - 1) + k: self._read_sensitivity(a - 1, c),",
+             "index", "the multi-axle vehicle FMU's interface matrix dp_c_a/du_b is published transposed",
+             ("tests/test_fmu_linear_vehicle.py",)),
+    Mutation("linear-fmu-impulse-ignored", "fmus/linear_vehicle/vbi_linear_vehicle_fmu.py",
+             "state = apply_impulses(self._vehicle, self._state, J) if np.any(J) else self._state",
+             "state = self._state",
+             "coupling", "the multi-axle vehicle FMU ignores its impulse inputs J_a (a plastic impact "
+             "through the FMUs)", ("tests/test_fmu_linear_vehicle.py", COSIM_MULTI_AXLE)),
 
     # ---- events and impacts -----------------------------------------------------------------
     Mutation("events-bracket-start-0.1", "master/events.py",

@@ -31,13 +31,13 @@ def same_events(mono, co, tol):
 # leave: measured across the rough sweep below <= 1.7e-11 on D_d and D_m and <= 2e-10 m on
 # every separation's ends.  The impact matching is an SLSQP search over a flat objective
 # (many pulses meet eqs. 67-73): from such differences it may end at another admissible
-# pulse, up to 5e-3 apart in p_im and dt and 1.4e-4 in the impulse (alpha = 0.72, whose
-# D_m then differs by 2.3e-8, its events by 1.5e-8 m).  The pulse's end value p_c0 is left
+# pulse, up to 3.7e-2 apart in p_im and dt and 1.1e-3 in the impulse (alpha = 0.72's second
+# impact, whose D_m then differs by 3.5e-8; every other impact of the sweep within 2e-8).  The pulse's end value p_c0 is left
 # out: eq. 73 only keeps it within 5 % of the force that follows, and with a short pulse
 # nothing else depends on it (measured 9 % apart with every other figure within 1e-8).
 RTOL, EVENT_TOL = 1e-10, 2e-9
 RTOL_IMPACT, EVENT_TOL_IMPACT = 1e-7, 1e-7
-PULSE_RTOL = dict(impulse=1e-3, p_im=1e-2, dt=1e-2, p_c_after=1e-3)
+PULSE_RTOL = dict(impulse=2e-3, p_im=5e-2, dt=5e-2, p_c_after=1e-3)
 
 
 def same_pulses(mono, co):
@@ -80,7 +80,7 @@ def test_trial_steps_are_not_warned_of_but_accepted_ones_are():
     assert co.min_contact_force_ratio < 0
     assert len(co.extra["fmu_warnings"]) == 1
     assert co.extra["fmu_warnings"][0].startswith("vehicle0: t = ")
-    assert "rigid contact carries tension, p_c = -" in co.extra["fmu_warnings"][0]
+    assert "rigid contact carries tension on axle 1, p_c_1 = -" in co.extra["fmu_warnings"][0]
 
 
 @pytest.mark.parametrize("alpha", [0.52, 0.58, 0.6, 0.61, 0.62, 0.63, 0.65, 0.66, 0.68, 0.7, 0.72, 0.74, 0.75])
@@ -237,13 +237,15 @@ def test_three_vehicles_on_a_smooth_deck_agree():
     assert np.max(np.abs(w_co - w_mono)) < 1e-9 * np.max(np.abs(w_mono))
 
 
-@pytest.mark.parametrize("scheme, order, constant", [("jacobi", 1.0, 1.04), ("gauss-seidel", 2.0, 11.0)])
+@pytest.mark.parametrize("scheme, order, constant", [("jacobi", 1.0, 1.04), ("gauss-seidel", 2.0, 15.6)])
 def test_explicit_schemes_converge_to_the_monolithic_solver_at_their_own_rates(scheme, order, constant):
     """Compliant contact (a linear tyre, 1e9 N/m) under a plain explicit exchange: the error
     in D_d against the monolithic solver of the same discrete equations falls like C h^p.
     Measured on 200/400/800 steps: Jacobi (the vehicles see the deck of the step's start)
     first order, |dD_d/D_d| = 1.04 / steps at 800 steps; Gauss-Seidel (they see this step's
-    deck) second order, 11 / steps^2 — so a Jacobi that behaved as Gauss-Seidel fails here."""
+    deck) second order, 15.6 / steps^2 — so a Jacobi that behaved as Gauss-Seidel fails here.
+    (The entry instant passes the bridge the static load from its start, as the monolithic
+    solver has it; with the force ramped up from 0 in that instant the constant was 11.)"""
     errors, counts = [], np.array([200, 400, 800])
     for n in counts:
         sc = paper_scenario(0.5, rough=True, recontact="no-impact", contact="compliant",
@@ -389,7 +391,7 @@ def test_one_newton_step_on_the_interface_matrices_solves_a_macro_step(contact):
         _, pc = system._pass(step, F)
         bridge, vehicles = system._bridge_fmu, system._vehicle_fmus
         C = [bridge.get([f"{q}_dF_{i}_{l}" for i in idx for l in idx]).reshape(N, N) for q in ("du", "dud", "dudd")]
-        S = np.array([v.get(["dp_c_du", "dp_c_dud", "dp_c_dudd"]) for v in vehicles])      # (N, 3)
+        S = np.array([v.get(["dp_c_du_1_1", "dp_c_dud_1_1", "dp_c_dudd_1_1"]) for v in vehicles])   # (N, 3)
         assert (np.abs(C[0] - np.diag(np.diag(C[0]))) > 0).any()                         # cross terms
         jacobian = sum(S[:, k, None] * C[k] for k in range(3)) - np.eye(N)
         F_new = F - np.linalg.solve(jacobian, pc - F)

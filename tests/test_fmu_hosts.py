@@ -546,7 +546,8 @@ def test_both_fmus_carry_metadata_documentation_licences_and_requirements(fmus):
         assert md.generationTool.startswith("vbi-cosim ") and "PythonFMU 0.7.0" in md.generationTool
         with zipfile.ZipFile(path) as z:
             names = set(z.namelist())
-            readme = (ROOT / "fmus" / ("bridge" if name == "VbiBridge" else "vehicle") / "README.md").read_text()
+            folder = {"VbiBridge": "bridge", "VbiVehicle": "vehicle", "VbiLinearVehicle": "linear_vehicle"}[name]
+            readme = (ROOT / "fmus" / folder / "README.md").read_text()
             page = z.read("documentation/index.html").decode()
             assert page.startswith("<!DOCTYPE html>") and readme.splitlines()[0].replace("`", "") in page.replace("`", "")
             assert z.read("licenses/LICENSE.txt") == (ROOT / "LICENSE").read_bytes()

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from master.fmu_system import solve_cosim
 from master.scenario import Scenario, paper_scenario
 from master.solver import solve
 from master.state import AHEAD, CONTACT, FLIGHT, GONE
@@ -20,7 +19,6 @@ from vbi_cosim.figures import draw_axle_forces
 from vbi_cosim.scenario_file import load_scenario, solve_scenario
 from vbi_kernels.bridge.beam import Beam
 from vbi_kernels.bridge.roughness import Harmonic
-from vbi_kernels.common.errors import ParameterError
 from vbi_kernels.vehicle.kinematics import SpeedLaw
 from vbi_kernels.vehicle.linear_impact import plastic_impact
 from vbi_kernels.vehicle.model import Vehicle
@@ -260,13 +258,6 @@ def test_static_reference_is_the_influence_line_of_the_axle_loads():
     assert r.Dd == pytest.approx(-r.w[0][r.t <= r.crossing_time].min() / expected, rel=1e-10)
 
 
-# -- the co-simulation refuses what its vehicle FMU does not carry ----------------------------
-def test_cosim_names_a_multi_axle_vehicle():
-    sc = paper_beam_scenario([half_car()], 0.25)
-    with pytest.raises(ParameterError, match=r"vehicles\[0\].*monolithic"):
-        solve_cosim(sc)
-
-
 def test_a_vehicle_longer_than_the_bridge_crosses():
     """A short span under a long vehicle: the front axle leaves before the rear one enters;
     the vehicle is stepped throughout, its axles on the road before and after."""
@@ -298,10 +289,10 @@ def test_cli_run_names_the_axles_and_draws_their_forces(tmp_path, capsys):
 
 
 def test_a_vehicle_comes_on_in_static_equilibrium_relative_to_the_deck():
-    """A deck raised by 1 cm at the entry (a constant roughness): the half car's front axle
-    comes on at u = 1 cm with the rear one on the road at 0, the body tilted and raised to
-    rest unstretched on both (K_bb q_b = -K_ba y), so the suspension forces, and with them
-    the axle forces, are the static loads at that instant."""
+    """A deck raised by 1 cm (a constant roughness): the approach road is at the deck's entry
+    level, so the half car's front axle comes on at u = 1 cm with the rear one on the road
+    at 1 cm too, the body raised to rest unstretched on both (K_bb q_b = -K_ba y, a rigid
+    lift), and the axle forces are the static loads at that instant."""
     def raised(x):
         x = np.asarray(x, dtype=float)
         return np.full_like(x, 0.01), np.zeros_like(x), np.zeros_like(x)
@@ -310,11 +301,12 @@ def test_a_vehicle_comes_on_in_static_equilibrium_relative_to_the_deck():
     sc = paper_beam_scenario([vehicle], 0.25, roughness=raised)
     system = sc.system()
     state = system.enter_and_leave(system.initial_state(), 1e-12)
-    assert list(state.mode) == [CONTACT, AHEAD] and state.y1[0] == 0.01 and state.y1[1] == 0.0
+    assert list(state.mode) == [CONTACT, AHEAD] and state.y1[0] == 0.01 and state.y1[1] == 0.01
     q = np.empty(4)
     q[list(vehicle.axle_dofs)], q[list(vehicle.body_dofs)] = state.y1, state.y2
     np.testing.assert_allclose(vehicle.K @ q, 0.0, atol=1e-9 * vehicle.weight())     # no spring stretched
     np.testing.assert_allclose(state.F, vehicle.static_loads(sc.g), rtol=1e-12)
     z, theta = state.y2
     assert z - (0.0 - 3.3) * theta == pytest.approx(0.01, rel=1e-12)               # the body over the axles
-    assert z - (5.5 - 3.3) * theta == pytest.approx(0.0, abs=1e-15)
+    assert z - (5.5 - 3.3) * theta == pytest.approx(0.01, rel=1e-12)
+    assert theta == pytest.approx(0.0, abs=1e-15)                                    # not tilted

@@ -347,8 +347,7 @@ def test_errors_are_parameter_errors():
 
 def test_multi_axle_vehicles_by_preset_parts_and_matrices():
     """A preset, its bodies and axles written out, and its matrices written out are the same
-    vehicle; the matrices' 2-DOF vehicle is the paper's, and all solve monolithically
-    (the co-simulation names the vehicle it cannot carry)."""
+    vehicle, and all solve alike, through the co-simulation too (one VbiLinearVehicle FMU)."""
     ref = half_car()
     parts = ('bodies = [{ mass = 16000.0, x = 3.3, inertia = 9.0e4 }]\n'
              'axles = [{ mass = 700.0, x = 0.0, k = 4.0e5, c = 1.0e4 }, { mass = 1100.0, x = 5.5, k = 1.0e6, c = 1.0e4 }]')
@@ -364,5 +363,5 @@ def test_multi_axle_vehicles_by_preset_parts_and_matrices():
     results = [solve_scenario(sc, dict(solver="monolithic")) for sc in built]
     assert results[0].Dd == results[1].Dd == results[2].Dd
     assert [a["static_load"] for a in results[0].axles] == list(ref.static_loads(9.81))
-    with pytest.raises(ParameterError, match=r"^vehicles\[0\] = .*solver = 'monolithic'"):
-        solve_scenario(built[0], dict(solver="cosim"))
+    cosim = solve_scenario(built[2], dict(solver="cosim"))
+    assert cosim.Dd == pytest.approx(results[0].Dd, rel=1e-9) and cosim.extra["solver"] == "cosim"

@@ -32,13 +32,13 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_factor, cho_solve
+from scipy.linalg import LinAlgError, block_diag, cho_factor, cho_solve
 
 from ..common.errors import ParameterError
 from .linear import SYMMETRY_RTOL, LinearVehicle
 from .linear_phases import LinearState
 
-__all__ = ["PlasticImpact", "vehicle_mobility", "plastic_impact", "apply_impulses"]
+__all__ = ["PlasticImpact", "fleet_mobility", "vehicle_mobility", "plastic_impact", "apply_impulses"]
 
 SIGN_RTOL = 1e-12     # J < 0 or a gap still closing by more than rounding of the solve
 
@@ -64,6 +64,12 @@ class PlasticImpact:
     dropped: tuple
     held_pulling: tuple
     energy_lost: float
+
+
+def fleet_mobility(fleet) -> np.ndarray:
+    """E^T M^-1 E of every vehicle of a ``LinearFleet``, block-diagonal over its axles (1/kg):
+    an impulse on an axle moves the axles of its own vehicle only."""
+    return block_diag(*(vehicle_mobility(v) for v in fleet.vehicles))
 
 
 def vehicle_mobility(vehicle: LinearVehicle) -> np.ndarray:

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import math
 
-from ..common.errors import ParameterError
+import numpy as np
+
+from ..common.errors import ParameterError, check_whole
 from .linear import Axle, Body, Connection, LinearVehicle
 from .model import Vehicle
 
-__all__ = ["paper_quarter_car", "half_car", "three_axle_truck", "ice3_car", "PRESETS", "preset"]
+__all__ = ["paper_quarter_car", "half_car", "three_axle_truck", "ice3_car", "PRESETS", "preset", "of_shape"]
 
 
 def paper_quarter_car(kappa=0.5, kappa0=0.25, Omega=3.0, zeta_v=0.125, span=25.0, EI=5.0e10, rhoA=1.0e4,
@@ -92,3 +94,26 @@ def preset(name: str, **kw) -> LinearVehicle:
     if name not in PRESETS:
         raise ParameterError("vehicle_preset", name, f"must be one of {', '.join(PRESETS)}")
     return PRESETS[name](**kw)
+
+
+def of_shape(n_axles: int, n_dofs: int) -> LinearVehicle:
+    """A vehicle with ``n_axles`` axles and ``n_dofs`` DOFs: the first preset of that shape,
+    else a generic one (the start values of a vehicle FMU built for a shape, which a
+    master then sets).  The generic vehicle is given by its matrices: body DOFs first, all
+    bounce (translation 1), the first body (20 t) on every axle (1 t, 1e6 N/m, 1e4 N s/m,
+    2 m apart), each further body (2 t) on the one before it (1e6 N/m, 1e4 N s/m)."""
+    n_axles = check_whole("n_axles", n_axles, low=1)
+    n_dofs = check_whole("n_dofs", n_dofs, low=n_axles + 1)
+    for make in PRESETS.values():
+        vehicle = make()
+        if (vehicle.n_axles, vehicle.n_dofs) == (n_axles, n_dofs):
+            return vehicle
+    n_bodies = n_dofs - n_axles
+    masses = [20000.0] + [2000.0] * (n_bodies - 1) + [1000.0] * n_axles
+    links = [(0, n_bodies + a) for a in range(n_axles)] + [(b - 1, b) for b in range(1, n_bodies)]
+    stretch = np.zeros((len(links), n_dofs))
+    for row, (upper, lower) in enumerate(links):
+        stretch[row, upper], stretch[row, lower] = 1.0, -1.0
+    K = 1.0e6 * stretch.T @ stretch
+    return LinearVehicle(np.diag(masses), 1.0e-2 * K, K, tuple(range(n_bodies, n_dofs)),
+                         tuple(2.0 * a for a in range(n_axles)))
