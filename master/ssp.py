@@ -199,16 +199,18 @@ def package(path, components: dict, links=(), recorded=None, experiment=None, *,
     connectors for a host to record; ``experiment`` (start, stop) s.  Enumerations may be
     given by item name.  Returns ``path``."""
     variables, typed, sources = {}, {}, {}
+    files = _resource_names([fmu for fmu, _ in components.values()])
     for comp, (fmu, vals) in components.items():
         variables[comp] = {v.name: v for v in read_model_description(str(fmu)).modelVariables}
         typed[comp] = {var: _typed(variables[comp][var], value) for var, value in vals.items()}
-        sources[comp] = f"resources/{Path(fmu).name}"
+        sources[comp] = f"resources/{files[Path(fmu).resolve()]}"
     ends = {comp: [] for comp in components}
     for a, out, b, inp in links:
         ends[a].append((out, "output"))
         ends[b].append((inp, "input"))
     for comp, outputs in (recorded or {}).items():
         ends[comp] += [(out, "output") for out in outputs]
+    ends = {comp: list(dict.fromkeys(pairs)) for comp, pairs in ends.items()}   # an output may feed many inputs
     ssd = _ssd(typed, variables, sources, ends, links, experiment, name, description)
     ssv = _ssv({f"{comp}.{var}": tv for comp, vals in typed.items() for var, tv in vals.items()})
     path = Path(path)
@@ -219,6 +221,14 @@ def package(path, components: dict, links=(), recorded=None, experiment=None, *,
         for source, fmu in {sources[c]: components[c][0] for c in components}.items():
             z.write(fmu, source)
     return path
+
+
+def _resource_names(fmus) -> dict:
+    """{FMU path: its file name in resources/}: its own name, or, where two builds share it
+    (VbiLinearVehicle for two shapes), prefixed with its build folder's name."""
+    paths = list(dict.fromkeys(Path(f).resolve() for f in fmus))
+    names = [p.name for p in paths]
+    return {p: (p.name if names.count(p.name) == 1 else f"{p.parent.name}-{p.name}") for p in paths}
 
 
 def _typed(variable, value):

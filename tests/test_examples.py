@@ -72,6 +72,8 @@ def from_toml(name):
         car = convoy["vehicle"]
         if car.get("preset") == "ice3-car":
             x, masses = ice3_wheelsets()
+        elif "bodies" in car:
+            x, masses = lever_axles(car)
         else:
             x, masses = np.zeros(1), np.array([car["mass"] if "mass" in car else car["M1"] + car["M2"]])
         fronts = [convoy.get("offset", 0.0) + s * convoy["spacing"] for s in range(convoy["n"])]

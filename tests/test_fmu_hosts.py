@@ -690,6 +690,43 @@ def test_fmpy_runs_the_paper_ssps_within_the_stated_accuracy(paper_ssps, case, c
     assert abs(Dd - mono.Dd) > 0.3 * constant * h          # the constant is a measurement, not a loose bound
 
 
+def test_a_multi_axle_scenario_as_an_ssp_runs_in_fmpy_at_first_order(fmus, tmp_path):
+    """A half car on tyres as an SSP: the bridge of two axle slots and one VbiLinearVehicle
+    component, each axle's force, kinematics and deck surface wired to its slot, the vehicle
+    connectors listed once (v and a feed both slots).  fmpy's SSP reader (Jacobi) converges
+    to the monolithic solver at first order: measured |Delta D_d| / h = 0.222 and 0.192 1/s
+    at 400 and 800 steps (0.165 at 1600)."""
+    from fmpy.ssp.ssd import read_ssd
+    from master.scenario import Scenario, paper_scenario
+    from vbi_kernels.vehicle.presets import half_car
+    from vbi_kernels.vehicle.tyre import Tyre
+
+    base, errors = paper_scenario(0.3), []
+    for steps in (400, 800):
+        sc = Scenario(base.beam, (half_car(),), base.speed, steps=steps, contact="compliant",
+                      tyre=Tyre("linear", 2e7, 0.0), recontact="no-impact")
+        ssp = write_ssp(tmp_path / f"half{steps}.ssp", sc, fmu_dir=fmus["VbiBridge"].parent)
+        with zipfile.ZipFile(ssp) as z:
+            assert {"resources/VbiBridge.fmu", "resources/VbiLinearVehicle.fmu"} <= set(z.namelist())
+        ssd = read_ssd(str(ssp))
+        assert {c.name for c in ssd.system.elements} == {"bridge", "vehicle1"}
+        links = {(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections}
+        assert links == set(connections(1, [2])) and ("vehicle1", "p_c_2", "bridge", "F_2") in links
+        lowest, h = _fmpy_ssp_Dd(sc, ssp)
+        mono = solve(sc)
+        errors.append(abs(lowest / mono.static_w[0] - mono.Dd) / h)
+    assert 0.1 < errors[1] < errors[0] < 0.3, errors
+    # two shapes of vehicle: two VbiLinearVehicle builds, each under its own name in resources/
+    from vbi_kernels.vehicle.presets import three_axle_truck
+    mixed = Scenario(base.beam, (half_car(), three_axle_truck(offset=12.0)), base.speed, steps=200,
+                     contact="compliant", tyre=Tyre("linear", 2e7, 0.0))
+    ssp = write_ssp(tmp_path / "mixed.ssp", mixed, fmu_dir=fmus["VbiBridge"].parent)
+    sources = {c.name: c.source for c in read_ssd(str(ssp)).system.elements}
+    assert len(set(sources.values())) == 3 and set(zipfile.ZipFile(ssp).namelist()) >= set(sources.values())
+    assert ("vehicle2", "p_c_3", "bridge", "F_5") in set(connections(2, [2, 3]))
+    assert _fmpy_ssp_Dd(mixed, ssp)[0] > 0
+
+
 def test_ecos_runs_the_rough_paper_ssp_within_the_stated_accuracy(ecos, paper_ssps):
     """ecos runs the rough case's SSP (separation and re-contact on the tyre) from the package
     alone, parameter set initialValues, within C h of the monolithic solver."""

@@ -68,10 +68,11 @@ def test_examples_text_output(capsys):
 def test_highway_and_railway_contents():
     hw, _ = load_scenario(EXAMPLES / "highway_3span_iso_c.toml")
     assert hw.beam.spans == (30.0, 40.0, 30.0) and hw.n_modes == 12 and hw.damping == 0.02
-    assert [v.offset for v in hw.vehicles] == [0.0, 25.0, 50.0]
+    assert [v.offset for v in hw.vehicles] == [0.0, 25.0, 50.0] and all(v.n_axles == 2 for v in hw.vehicles)
+    np.testing.assert_array_equal(hw.vehicles[0].K, half_car().K)         # the half-car preset, written out
     assert hw.roughness == ISO8608("C", seed=1, n_min=0.05, n_max=0.5, n_waves=200)
-    assert hw.speed.v0 == pytest.approx(25.0) and hw.contact == "compliant" and hw.tyre.stiffness == 3.5e6
-    assert hw.steps == 600                     # macro_step 0.01 s over (100 + 50) m at 25 m/s
+    assert hw.speed.v0 == pytest.approx(25.0) and hw.contact == "compliant" and hw.tyre.stiffness == 2.0e6
+    assert hw.steps == 1244                    # macro_step 0.005 s over (100 + 50 + 5.5) m at 25 m/s
     rail, _ = load_scenario(EXAMPLES / "railway_10_vehicle_train.toml")
     assert [v.offset for v in rail.vehicles] == [25.0 * s for s in range(10)]
     v = rail.vehicles[0]

@@ -403,7 +403,7 @@ def test_alpha_in_a_file_and_in_a_sweep_is_the_same_speed_on_three_spans(tmp_pat
     """The 30 + 40 + 30 m example: [speed] alpha = 0.1 in the file and a sweep of the file at
     alpha 0.1 give one speed, alpha omega_1 L / pi with L the longest span (40 m) and omega_1
     the bridge's first natural frequency, and the same D_d.  (A sweep once used the first
-    span: 17.45 against 23.26 m/s, D_d 1.3829 against 1.6714.)"""
+    span: 17.45 against 23.26 m/s.)  D_d 1.3280: measured with the file's three two-axle trucks."""
     from vbi_cosim.scenario_file import load_scenario
     from vbi_kernels.bridge.beam import natural_frequencies
 
@@ -420,7 +420,7 @@ def test_alpha_in_a_file_and_in_a_sweep_is_the_same_speed_on_three_spans(tmp_pat
     (row,) = run_sweep(spec, None, executor="inline", progress=False)["rows"]
     direct = solve(sc.with_(recontact="no-impact"))
     assert (row["Dd"], row["Dm"]) == (direct.Dd, direct.Dm)
-    assert row["Dd"] == pytest.approx(1.6714, abs=1e-4)
+    assert row["Dd"] == pytest.approx(1.3280, abs=1e-4)
 
 
 def test_a_run_the_solver_stops_is_a_row_with_its_error(tmp_path):
