@@ -14,14 +14,13 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_monolithic import large_case  # noqa: E402
 
-from master.fmu_system import modal_slots, solve_cosim  # noqa: E402
-from fmus.build import ensure_fmus  # noqa: E402
+from master.fmu_system import scenario_fmus, solve_cosim  # noqa: E402
 from master.solver import solve  # noqa: E402
 from master.scenario import paper_scenario  # noqa: E402
 
 
 def compare(name, scenario):
-    ensure_fmus(len(scenario.vehicles), modal=modal_slots(scenario.n_modes))  # built outside the timing
+    scenario_fmus(scenario)                     # built outside the timing
     t0 = time.perf_counter()
     mono = solve(scenario)
     t1 = time.perf_counter()

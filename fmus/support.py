@@ -228,6 +228,25 @@ class SlaveSupport:
         """The item name of Enumeration parameter ``name``; ValueError naming it if its value is none."""
         return self._annotations[name][3].item(name, getattr(self, name))
 
+    def chosen_or_noted(self, problems: list, name):
+        """``chosen(name)``, or None with its problem appended to ``problems`` (every bad
+        parameter is named at once)."""
+        try:
+            return self.chosen(name)
+        except ValueError as exc:
+            problems.append(str(exc))
+            return None
+
+    def choice_input(self, name) -> int:
+        """The value of Enumeration input ``name`` (an Integer 1 .. n); ValueError naming it
+        and its items otherwise, e.g. "input 'mode' = 4: must be 1 (contact), 2 (flight) or 3
+        (impact)"."""
+        value, items = getattr(self, name), self._annotations[name][3].names
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= len(items):
+            named = [f"{k} ({item})" for k, item in enumerate(items, start=1)]
+            raise ValueError(f"input '{name}' = {value!r}: must be {', '.join(named[:-1])} or {named[-1]}")
+        return int(value)
+
     def to_xml(self, model_options=dict()):   # noqa: B006 - pythonfmu's signature
         """pythonfmu's model description plus the units (UnitDefinitions), the Enumeration
         types (TypeDefinitions), and each variable's unit, min, max and declared type (a

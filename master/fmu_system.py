@@ -37,7 +37,7 @@ from .impact import plastic_on_deck
 from .solver import SolverError, solve
 
 __all__ = ["CosimSystem", "CosimState", "CouplingError", "CouplingStats", "SCHEMES", "modal_slots", "solve_cosim",
-           "check_cosim_scenario"]
+           "check_cosim_scenario", "scenario_fmus"]
 
 SCHEMES = ("implicit", "gauss-seidel", "jacobi")
 EPS_STEP = 1e-9          # an instant is a macro step of this fraction: its O(EPS_STEP) difference
@@ -89,6 +89,17 @@ def modal_slots(n_modes: int) -> int:
     return max(MODAL_SLOTS, n_modes)
 
 
+def scenario_fmus(scenario, fmu_dir=None):
+    """The FMUs a co-simulation of ``scenario`` couples, built if needed (into ``fmu_dir``,
+    default the checkout's build folder): (the bridge FMU's path, {(axles, DOFs): the
+    VbiLinearVehicle build for vehicles of that shape})."""
+    fleet = scenario.linear_fleet()
+    bridge = ensure_fmus(fleet.n_axles, fmu_dir, modal_slots(scenario.n_modes), **bridge_slots(scenario))["VbiBridge"]
+    shapes = sorted({(v.n_axles, v.n_dofs) for v in fleet.vehicles})
+    return bridge, {shape: ensure_vehicle_fmu(*shape, None if fmu_dir is None else Path(fmu_dir) /
+                                              "vehicle-{}axles-{}dofs".format(*shape)) for shape in shapes}
+
+
 def check_cosim_scenario(scenario, scheme, allow_unstable):
     """The constructor's checks of a scenario against the co-simulation (for reconfigure)."""
     if scheme != "implicit" and scenario.contact == "rigid" and not allow_unstable:
@@ -116,10 +127,7 @@ class CosimSystem:
         self.n_modal = modal_slots(scenario.n_modes)
         self.slots = bridge_slots(scenario)       # the bridge FMU's span and monitor slots
         self.shapes = self._shapes(self.fleet)
-        bridge = ensure_fmus(N, fmu_dir, self.n_modal, **self.slots)["VbiBridge"]
-        vehicles = {shape: ensure_vehicle_fmu(*shape, None if fmu_dir is None else Path(fmu_dir) /
-                                              "vehicle-{}axles-{}dofs".format(*shape))
-                    for shape in sorted(set(self.shapes))}
+        bridge, vehicles = scenario_fmus(scenario, fmu_dir)
         self._dirs = [extract(str(bridge))]
         unpacked = {}
         for shape, path in vehicles.items():

@@ -182,15 +182,15 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
         for fn, names in CHECKS:
             for name in names:
                 check(fn, name, getattr(self, name))
-        contact, integrator = (self._choose(problems, name) for name in ("contact", "integrator"))
-        law = self._choose(problems, "tyre_law") if contact == "compliant" else None   # rigid: no tyre
+        contact, integrator = (self.chosen_or_noted(problems, name) for name in ("contact", "integrator"))
+        law = self.chosen_or_noted(problems, "tyre_law") if contact == "compliant" else None   # rigid: no tyre
         self._tyre = check(Tyre, law, self.tyre_k, self.tyre_c, self.tyre_exponent) if law else None
         self._stepper = check(make_stepper, integrator, self.theta) if integrator else None
         check(check_whole, "substeps", self.substeps, 1, MAX_SUBSTEPS)
         self._vehicle = self._built(problems)
         if self._vehicle is not None and not problems and not math.isfinite(self._vehicle.weight(self.g)):
             problems.append(f"parameter 'g' = {self.g!r}: the weight is beyond floating-point range")
-        self._timing = self._choose(problems, "input_timing")
+        self._timing = self.chosen_or_noted(problems, "input_timing")
         if problems:
             raise ValueError("; ".join(problems))
         self._speed = SpeedLaw(self.v0, self.a0, self.x0)
@@ -249,23 +249,8 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
         values = np.array(finite_inputs(self, self._names["inputs"]))
         return Inputs(*values.reshape(4, self._names["na"]))
 
-    def _choose(self, problems, name):
-        """The item chosen by Enumeration parameter ``name``, or None with the problem noted."""
-        try:
-            return self.chosen(name)
-        except ValueError as exc:
-            problems.append(str(exc))
-            return None
-
     def _checked_modes(self) -> np.ndarray:
-        modes = []
-        for name in self._names["modes"]:
-            mode = getattr(self, name)
-            if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or mode not in (CONTACT, FLIGHT,
-                                                                                               IMPACT):
-                raise ValueError(f"input '{name}' = {mode!r}: must be 1 (contact), 2 (flight) or 3 (impact)")
-            modes.append(int(mode))
-        return np.array(modes)
+        return np.array([self.choice_input(name) for name in self._names["modes"]])
 
     def _read_sensitivity(self, a, column):
         if self._last_step is not None:

@@ -140,8 +140,8 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         for fn, names in CHECKS:
             for name in names:
                 check(fn, name, getattr(self, name))
-        contact, integrator = (self._choose(problems, name) for name in ("contact", "integrator"))
-        law = self._choose(problems, "tyre_law") if contact == "compliant" else None   # rigid: no tyre
+        contact, integrator = (self.chosen_or_noted(problems, name) for name in ("contact", "integrator"))
+        law = self.chosen_or_noted(problems, "tyre_law") if contact == "compliant" else None   # rigid: no tyre
         self._tyre = check(Tyre, law, self.tyre_k, self.tyre_c, self.tyre_exponent) if law else None
         self._stepper = check(make_stepper, integrator, self.theta) if integrator else None
         check(check_whole, "substeps", self.substeps, 1, MAX_SUBSTEPS)
@@ -149,7 +149,7 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
             largest = max(("M1", "M2", "g"), key=lambda n: abs(getattr(self, n)))
             problems.append(f"parameter '{largest}' = {getattr(self, largest)!r}: the weight (M1 + M2) g "
                             "is beyond floating-point range")
-        self._timing = self._choose(problems, "input_timing")
+        self._timing = self.chosen_or_noted(problems, "input_timing")
         if problems:
             raise ValueError("; ".join(problems))
 
@@ -158,7 +158,7 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         self._speed = SpeedLaw(self.v0, self.a0, self.x0)
         self._inputs = Inputs(*finite_inputs(self, INPUTS))
         finite_inputs(self, ("J",))                       # checked here, applied from the first step on
-        self._phase = COMPLIANT if contact == "compliant" else self._checked_mode()
+        self._phase = COMPLIANT if contact == "compliant" else self.choice_input("mode")
         self._publish(initial_state(self._stepper, self._fleet, self._phase, self._inputs, self._tyre, self.g),
                       self._t, self._inputs.u)
 
@@ -168,7 +168,7 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         J, = finite_inputs(self, ("J",))
         if self._phase != COMPLIANT:
             # a mode set by the master changes the equations from here on, not the state
-            self._phase = self._checked_mode()
+            self._phase = self.choice_input("mode")
         state = impulse(WheelState.one(*(getattr(self, name) for name in FIELDS)), self._fleet, J)
         self._publish(communication_step(self._stepper, h, self._fleet, self._phase, state, start, end,
                                          self.substeps, self._tyre, self.g), t + h, end.u)
@@ -177,20 +177,6 @@ class VbiVehicle(SlaveSupport, Fmi2Slave):
         self._check_plausible(t + h)
 
     # -- pieces ------------------------------------------------------------------------------
-    def _choose(self, problems, name):
-        """The item chosen by Enumeration parameter ``name``, or None with the problem noted."""
-        try:
-            return self.chosen(name)
-        except ValueError as exc:
-            problems.append(str(exc))
-            return None
-
-    def _checked_mode(self) -> int:
-        mode = self.mode
-        if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or mode not in (CONTACT, FLIGHT, IMPACT):
-            raise ValueError(f"input 'mode' = {mode!r}: must be 1 (contact), 2 (flight) or 3 (impact)")
-        return int(mode)
-
     def _read_sensitivity(self, k):
         if self._last_step is not None:
             phase, state, start, end, h = self._last_step
