@@ -115,3 +115,20 @@ def test_reconfigure_needs_vehicles_of_the_same_shape():
         with pytest.raises(ParameterError, match=r"vehicles\[0\].*2 axles, 4 DOFs"):
             system.reconfigure(Scenario(beam, (three_axle_truck(),), SpeedLaw(20.0), steps=40))
 
+
+
+def test_the_cosimulation_converges_to_the_ode_reference_at_second_order():
+    """The smooth-deck half car of test_multi_axle.py through the FMUs (Newmark): its midspan
+    deflection approaches the ODE integration of the assembled equations at second order,
+    as the monolithic solver's does (measured 1.1e-3, 3.1e-4 at 400, 800 steps)."""
+    from test_multi_axle import half_car_reference, paper_beam_scenario
+
+    vehicle = half_car()
+    sc0 = paper_beam_scenario([vehicle], 0.25, n_modes=4, integrator="newmark")
+    errors = []
+    for steps in (400, 800):
+        r = solve_cosim(sc0.with_(steps=steps))
+        t, first = np.unique(r.t, return_index=True)
+        w_ref, _ = half_car_reference(vehicle, sc0.speed.v0, 4, t)
+        errors.append(np.max(np.abs(r.w[0, first] - w_ref)) / np.abs(w_ref).max())
+    assert np.log2(errors[0] / errors[1]) > 1.7 and errors[1] < 4e-4, errors
