@@ -29,6 +29,7 @@ its p linear from p_0 to the tyre force of the end state, solved jointly for all
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,10 +102,8 @@ def _step(stepper, h, vehicle, codes, q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W
     """The step with the free axles' end forces P_end given (all arrays (rows,) + batch)."""
     n, theta = vehicle.n_dofs, stepper.theta
     batch = q0.shape[1:]
-    on = codes == CONTACT
-    F, H = (list(dofs) for dofs in vehicle.split(on))
-    held, free = np.flatnonzero(on), np.flatnonzero(~on)          # axle indices
-    M, C, K = vehicle.M, vehicle.C, vehicle.K
+    part = _partition(vehicle, tuple(int(c) for c in codes))
+    F, H, held, free = part.F, part.H, part.held, part.free
 
     # held axles: from their start state to the surface, collocated as phases.contact_step
     uH, udH, uddH = (stepper.at_collocation(a[H], b[held]) for a, b in ((q0, u1), (qd0, ud1), (qdd0, udd1)))
@@ -112,14 +111,13 @@ def _step(stepper, h, vehicle, codes, q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W
     P_free = P_end[free]
     P_tau = stepper.at_collocation(p0[free], P_free)
     f = np.zeros((len(F),) + batch)
-    f[[F.index(vehicle.axle_dofs[a]) for a in free]] = P_tau - W[free]
-    f -= _dot(M[np.ix_(F, H)], uddH) + _dot(C[np.ix_(F, H)], udH) + _dot(K[np.ix_(F, H)], uH)
+    f[part.free_rows] = P_tau - W[free]
+    f -= _dot(part.M_FH, uddH) + _dot(part.C_FH, udH) + _dot(part.K_FH, uH)
 
     x0, v0, a0 = q0[F], qd0[F], qdd0[F]
-    if F:   # the stepper's dense form takes the DOFs last
-        x1, v1, a1 = (np.moveaxis(a, -1, 0) for a in stepper.step(
-            h, M[np.ix_(F, F)], C[np.ix_(F, F)], K[np.ix_(F, F)],
-            *(np.moveaxis(a, 0, -1) for a in (x0, v0, a0, f))))
+    if len(F):   # the stepper's dense form takes the DOFs last
+        x1, v1, a1 = (_dofs_first(a) for a in stepper.step(
+            h, part.M_FF, part.C_FF, part.K_FF, *(_dofs_last(a) for a in (x0, v0, a0, f))))
     else:
         x1, v1, a1 = x0, v0, a0
 
@@ -132,7 +130,7 @@ def _step(stepper, h, vehicle, codes, q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W
     for arr, onF, onH in ((q_tau, x_tau, uH), (qd_tau, v_tau, udH), (qdd_tau, a_tau, uddH)):
         arr[F], arr[H] = onF, onH
     # the held axles' force there, carried to the end like the stepper's loads
-    p_tau = W[held] + _dot(M[H], qdd_tau) + _dot(C[H], qd_tau) + _dot(K[H], q_tau)
+    p_tau = W[held] + _dot(part.M_H, qdd_tau) + _dot(part.C_H, qd_tau) + _dot(part.K_H, q_tau)
     p1 = np.empty((vehicle.n_axles,) + batch)
     p1[held] = p0[held] + (p_tau - p0[held]) / theta
     p1[free] = P_free
@@ -142,6 +140,42 @@ def _step(stepper, h, vehicle, codes, q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W
         arr[F], arr[H] = onF, onH[held]
     return LinearState(q1, qd1, qdd1, p1)
 
+
+@dataclass(frozen=True)
+class _Partition:
+    """A vehicle's DOFs split by its axles' phases (``LinearVehicle.split``) and the blocks
+    of its matrices the step uses: built once per vehicle and phases (``_partition``)."""
+
+    F: np.ndarray          # free DOFs
+    H: np.ndarray          # held DOFs (the y of each axle in CONTACT)
+    held: np.ndarray       # the axles in CONTACT
+    free: np.ndarray       # the others
+    free_rows: np.ndarray  # the free axles' rows among F
+    M_FF: np.ndarray
+    C_FF: np.ndarray
+    K_FF: np.ndarray
+    M_FH: np.ndarray
+    C_FH: np.ndarray
+    K_FH: np.ndarray
+    M_H: np.ndarray        # the held rows, every column
+    C_H: np.ndarray
+    K_H: np.ndarray
+
+
+@functools.lru_cache(maxsize=1024)
+def _partition(vehicle: LinearVehicle, codes: tuple) -> _Partition:
+    """The partition of ``vehicle`` for the phase ``codes`` of its axles; a vehicle is
+    hashed by identity (LinearVehicle: eq=False), and immutable."""
+    on = np.array(codes) == CONTACT
+    F, H = (np.array(dofs, dtype=int) for dofs in vehicle.split(on))
+    held, free = np.flatnonzero(on), np.flatnonzero(~on)
+    rows = {int(d): i for i, d in enumerate(F)}
+    blocks = {}
+    for name in ("M", "C", "K"):
+        A = getattr(vehicle, name)
+        blocks.update({f"{name}_FF": np.ascontiguousarray(A[np.ix_(F, F)]), f"{name}_FH": A[np.ix_(F, H)],
+                       f"{name}_H": A[H]})
+    return _Partition(F, H, held, free, np.array([rows[vehicle.axle_dofs[a]] for a in free], dtype=int), **blocks)
 
 
 def communication_step(stepper, h, vehicle: LinearVehicle, phases, state: LinearState, start: Inputs,
@@ -285,6 +319,8 @@ def _gauss_seidel(tyre, W, e0, ed0, D, Dd, tol):
 def _lead(x, n, batch):
     """x as (n,) + batch: one value for all, one per row, or per row and column."""
     x = np.asarray(x)
+    if x.shape == (n,) + batch:
+        return x
     if x.ndim:
         x = x.reshape(x.shape + (1,) * (1 + len(batch) - x.ndim))
     return np.broadcast_to(x, (n,) + batch)
@@ -292,4 +328,13 @@ def _lead(x, n, batch):
 
 def _dot(A, x):
     """A @ x over the leading axis of x, whatever its batch axes."""
-    return np.tensordot(A, x, axes=1)
+    return A @ x if x.ndim <= 2 else np.tensordot(A, x, axes=1)
+
+
+def _dofs_last(x):
+    """(n,) + batch -> batch + (n,): the stepper's dense form."""
+    return x.T if x.ndim <= 2 else np.moveaxis(x, 0, -1)
+
+
+def _dofs_first(x):
+    return x.T if x.ndim <= 2 else np.moveaxis(x, -1, 0)
