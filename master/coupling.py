@@ -1,8 +1,14 @@
-"""Fixed-point acceleration for strong coupling: Aitken relaxation and IQN-ILS.
+"""Solving the interface of a macro step: Newton on the FMUs' interface matrices, or
+fixed-point acceleration (IQN-ILS, Aitken) for FMUs that provide none.
 
 The co-simulation master solves F = H(F) at every macro step, H being one pass through
 the FMUs (bridge with the wheel forces F, then the vehicles with the deck motion; H returns
-the vehicles' forces).  Both accelerators see only (x, H(x)) pairs.
+the vehicles' forces).
+
+* Newton: the Jacobian of the residual H(F) - F from the interface matrices the FMUs
+  output after a pass (docs/interface.md); with rigid contact or a linear tyre the step is
+  affine in F, so one Newton step solves it and a second pass confirms (two passes a
+  macro step); otherwise Newton iterations on the same matrices (a chord method).
 
 * Aitken: dynamic under-relaxation (Kuettler & Wall 2008), vector form.
 * IQN-ILS: interface quasi-Newton with an inverse Jacobian from least squares on the
@@ -18,13 +24,37 @@ import numpy as np
 
 from vbi_kernels.common.errors import ParameterError
 
-__all__ = ["Aitken", "IQNILS", "make_accelerator"]
+__all__ = ["Newton", "Aitken", "IQNILS", "ACCELERATIONS", "DEFAULT_ACCELERATION", "make_accelerator"]
+
+
+class Newton:
+    """x_{k+1} = x_k - J^-1 (H(x_k) - x_k), J = dH/dx - I given for the window (``use``)."""
+
+    name = "newton"
+    needs_jacobian = True      # the system gives ``use`` the residual's Jacobian after the first pass
+
+    def __init__(self):
+        self.jacobian = None
+
+    def reset(self):
+        self.jacobian = None
+
+    def new_window(self):
+        self.jacobian = None
+
+    def use(self, jacobian):
+        """The Jacobian of the residual H(x) - x for this window, (n, n)."""
+        self.jacobian = np.asarray(jacobian, dtype=float)
+
+    def next(self, x, hx):
+        return x - np.linalg.solve(self.jacobian, hx - x)
 
 
 class Aitken:
     """x_{k+1} = x_k + omega_k r_k with omega from the last two residuals."""
 
     name = "aitken"
+    needs_jacobian = False
 
     def __init__(self, omega0: float = 0.5, omega_max: float = 1.0):
         self.omega0, self.omega_max = omega0, omega_max
@@ -54,6 +84,7 @@ class IQNILS:
     """Interface quasi-Newton, inverse least-squares (IQN-ILS) with reuse of past windows."""
 
     name = "iqn-ils"
+    needs_jacobian = False
 
     def __init__(self, omega0: float = 0.5, reuse: int = 4, filter: float = 1e-3):
         self.omega0, self.filter = omega0, filter
@@ -105,7 +136,11 @@ class IQNILS:
         return hx + Wm @ alpha
 
 
-ACCELERATIONS = {"iqn-ils": IQNILS, "aitken": Aitken}   # the default first
+#: how the implicit coupling solves each macro step's interface, the default first
+ACCELERATIONS = {"newton": Newton, "iqn-ils": IQNILS, "aitken": Aitken}
+DEFAULT_ACCELERATION = next(iter(ACCELERATIONS))
+#: what Newton falls back to when the FMUs provide no interface matrices
+FALLBACK_ACCELERATION = "iqn-ils"
 
 
 def make_accelerator(name: str):

@@ -29,7 +29,7 @@ from vbi_kernels.common.errors import ParameterError
 from vbi_kernels.vehicle.linear_impact import fleet_mobility
 
 from .state import AHEAD, CONTACT, FLIGHT, GONE, IMPACT, TYRE, State
-from .coupling import make_accelerator
+from .coupling import DEFAULT_ACCELERATION, FALLBACK_ACCELERATION, make_accelerator
 from .fmi import WARNING, Instance
 from .crossing import Crossing, moving, on_road
 from .fmu_parameters import bridge_parameters, bridge_slots, linear_vehicle_parameters
@@ -111,7 +111,7 @@ class CosimSystem:
     """The scenario's bridge and vehicles as FMUs, a System (system.py) coupled by the FMUs'
     contract alone (docs/interface.md): no model of the bridge is built in this process."""
 
-    def __init__(self, scenario, *, scheme="implicit", acceleration="iqn-ils", tol=1e-10, max_iter=50,
+    def __init__(self, scenario, *, scheme="implicit", acceleration=DEFAULT_ACCELERATION, tol=1e-10, max_iter=50,
                  allow_unstable=False, fmu_dir=None):
         if scheme not in SCHEMES:
             raise ParameterError("scheme", scheme, f"must be one of {', '.join(SCHEMES)}")
@@ -149,6 +149,10 @@ class CosimSystem:
             raise
         self._idx = np.arange(1, N + 1)
         self._acc_key = None
+        self._jacobian_names = {}
+        if self.acceleration.needs_jacobian and not self._has_interface_matrices():
+            self.acceleration = make_accelerator(FALLBACK_ACCELERATION)   # FMUs without them
+            self.stats.scheme = f"implicit/{self.acceleration.name}"
 
     # -- set-up ------------------------------------------------------------------------
     @staticmethod
@@ -438,6 +442,8 @@ class CosimSystem:
             self._new_window(step)
             best, stalled = math.inf, 0
             while (residual := self._residual(step, F, pc)) > self.tol:
+                if iterations == 1 and self.acceleration.needs_jacobian:
+                    self.acceleration.use(self._interface_jacobian(step))
                 best, stalled = (residual, 0) if residual < 0.9 * best else (best, stalled + 1)
                 if stalled >= STALL and residual <= FLOOR * self.tol:
                     self.stats.at_rounding_floor += 1
@@ -545,8 +551,41 @@ class CosimSystem:
             self._acc_key = tuple(step.unknown)
         self.acceleration.new_window()
 
+    def _has_interface_matrices(self) -> bool:
+        """Whether the FMUs output the interface matrices (docs/interface.md) Newton needs."""
+        bridge = "du_dF_1_1" in self._bridge_fmu.vr
+        return bridge and all(f"dp_c_du_{a}_{a}" in inst.vr for inst, v in zip(self._vehicle_fmus, self.fleet.vehicles)
+                              for a in range(1, v.n_axles + 1))
+
+    def _interface_jacobian(self, step) -> np.ndarray:
+        """d(p_c - F)/dF over the unknown axles X after a pass (docs/interface.md, The
+        interface matrices): sum_k S_k C_k - I, C_k the bridge's d(u, u', u'')_b / dF_l for
+        the axles b on the deck, S_k each vehicle's dp_c_a / d(u, u', u'')_b over its own
+        axles on the deck (its bodies couple them); exact where the step is affine in F."""
+        X, deck = step.unknown, np.flatnonzero(step.on)
+        key = (tuple(X), tuple(deck))
+        names = self._jacobian_names.get(key)
+        if names is None:
+            bridge = [f"{q}_dF_{b + 1}_{l + 1}" for q in ("du", "dud", "dudd") for b in deck for l in X]
+            rows = {}
+            for j in sorted(set(self.vehicle_of[X])):
+                first = self.fleet.axles[j].start
+                mine = [i for i in X if self.vehicle_of[i] == j]
+                cols = [b for b in deck if self.vehicle_of[b] == j]
+                rows[j] = ([int(np.flatnonzero(X == i)[0]) for i in mine], [int(np.flatnonzero(deck == b)[0]) for b in cols],
+                           [f"dp_c_{q}_{i - first + 1}_{b - first + 1}" for q in ("du", "dud", "dudd") for i in mine
+                            for b in cols])
+            names = self._jacobian_names[key] = (bridge, rows)
+        bridge, rows = names
+        C = self._bridge_fmu.get(bridge).reshape(3, len(deck), len(X))
+        jacobian = -np.eye(len(X))
+        for j, (mine, cols, vehicle) in rows.items():
+            S = self._vehicle_fmus[j].get(vehicle).reshape(3, len(mine), len(cols))
+            jacobian[mine] += np.einsum("kab,kbl->al", S, C[:, cols])
+        return jacobian
+
     def _accelerate(self, step, F, pc) -> np.ndarray:
-        """The next forces to pass, from the accelerator (IQN-ILS or Aitken)."""
+        """The next forces to pass, from the accelerator (Newton, IQN-ILS or Aitken)."""
         F = F.copy()
         F[step.unknown] = self.acceleration.next(F[step.unknown], pc[step.unknown])
         return F
@@ -609,7 +648,7 @@ class _MacroStep:
         return self.t0 + self.h
 
 
-def solve_cosim(scenario, *, scheme="implicit", acceleration="iqn-ils", tol=1e-10, max_iter=50,
+def solve_cosim(scenario, *, scheme="implicit", acceleration=DEFAULT_ACCELERATION, tol=1e-10, max_iter=50,
                 allow_unstable=False, fmu_dir=None, progress=None):
     """Simulate ``scenario`` through the FMUs; the Result carries ``coupling`` statistics."""
     with CosimSystem(scenario, scheme=scheme, acceleration=acceleration, tol=tol, max_iter=max_iter,

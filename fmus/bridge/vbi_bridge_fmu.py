@@ -106,6 +106,9 @@ IMPULSE_INPUTS = (("J", "N.s", "impulse of the deck on the wheel, upward on the 
                                "applied at the start of every step while nonzero (set it back to 0)"),)
 FLAG_OUTPUTS = (("implausible", f"1 if at the end of the step a deflection (monitors, under the axles) exceeded "
                                  f"{PLAUSIBLE_DEFLECTION:g} of the longest span: the coupling has probably diverged"),)
+#: the outputs computed when first read after a step, by group: the static reference, the
+#: mobility matrix, the interface matrices, the deck velocity at the points
+LAZY_GROUPS = frozenset({"static", "mobility", "compliance", "points"})
 # kernel ParameterError.field -> the FMU parameter a user has to change (roughness: fmu_roughness)
 _FIELD_TO_PARAMETER = {"left": "left_end", "right": "right_end", "ends": "left_end/right_end", "n": "n_modes"}
 
@@ -178,15 +181,20 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         self._slices = {key: slice(a, b) for (key, _, _), a, b in zip(groups, ends, ends[1:])}
         self._out_names = tuple(name for _, names, _ in groups for name in names)
         self._out = np.zeros(ends[-1])
-        lazy = [self._slices[key] for key, _, _ in static + pairs + per_point]
-        self._lazy = slice(min(s.start for s in lazy), max(s.stop for s in lazy)) if lazy else slice(0, 0)
-        self._pending = None
+        # the lazy groups: computed when first read after a step (LAZY_GROUPS)
+        self._lazy_of = {**{key: "static" for key, _, _ in static}, "mobility_pairs": "mobility",
+                         **{key: "compliance" for key, _, _ in pairs if key != "mobility_pairs"},
+                         **{key: "points" for key, _, _ in per_point}}
+        self._lazy_slices = {group: [self._slices[key] for key, g in self._lazy_of.items() if g == group]
+                             for group in LAZY_GROUPS}
+        self._pending, self._due = None, frozenset()
 
         def register_outputs(entries, lazy=False):   # (key, position in the group, name, description)
-            read = self._read_lazy if lazy else self._read
             for key, k, name, text in entries:
+                i = self._slices[key].start + k
+                getter = (lambda i=i, g=self._lazy_of[key]: self._read_lazy(i, g)) if lazy else (lambda i=i: self._read(i))
                 self.register_variable(Real(name, causality=OUTPUT, variability=CONT, initial=CALCULATED, description=text,
-                                            getter=lambda i=self._slices[key].start + k: read(i)))
+                                            getter=getter))
                 self.annotate(name, unit_of[key])
 
         def entries(some):
@@ -316,9 +324,10 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         bad = np.flatnonzero(~np.isfinite(out))
         if bad.size:   # e.g. a speed so large that v^2 r'' overflows
             raise FloatingPointError(f"output {self._out_names[bad[0]]} = {float(out[bad[0]])!r} is not finite")
-        # the static reference, the mobility matrix and the deck points: when first read
-        # (a master iterating a step reads them once, for the step it accepts)
-        self._pending = (x0, v0, a0, h, x)
+        # the static reference, the mobility matrix, the interface matrices and the deck
+        # points: each group when first read (a master iterating a step reads the static
+        # reference once, for the step it accepts; the interface matrices after a trial)
+        self._pending, self._due = (x0, v0, a0, h, x), LAZY_GROUPS
 
     def _check_plausible(self, t):
         """Flag (and warn of, once the next step starts from this one) a deflection beyond
@@ -338,27 +347,32 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
     def _read(self, i):
         return float(self._out[i])
 
-    def _read_lazy(self, i):
-        if self._pending is not None:
-            x0, v0, a0, h, x = self._pending
-            self._pending = None
+    def _read_lazy(self, i, group):
+        if group in self._due:
+            self._due = self._due - {group}
             try:   # a getter must not raise (pythonfmu: fmi2Fatal): a failure stops the FMU instead
-                self._publish_extras(x0, v0, a0, h, x)
+                self._publish_group(group, *self._pending)
             except Exception as exc:   # noqa: BLE001
-                self._out[self._lazy] = np.nan
+                for part in self._lazy_slices[group]:
+                    self._out[part] = np.nan
                 self._fail(f"outputs after the step: {type(exc).__name__}: {exc}")
         return float(self._out[i])
 
-    def _publish_extras(self, x0, v0, a0, h, x):
+    def _publish_group(self, group, x0, v0, a0, h, x):
+        """One lazy group of outputs for the step just taken (LAZY_GROUPS)."""
         bridge, out, sl, n_mon = self._bridge, self._out, self._slices, len(self._slot_x)
-        for name, values in zip(("w_static", "M_static", "w_static_min", "M_static_max"),
-                                self._static.step_response(x0, v0, a0, h, self._W)):
-            out[sl[name]][:n_mon] = values
-        out[sl["mobility_pairs"]] = bridge.mobility_matrix(x).ravel()
-        if h > 0.0:   # at initialisation no step has been taken: 0
+        if group == "static":
+            for name, values in zip(("w_static", "M_static", "w_static_min", "M_static_max"),
+                                    self._static.step_response(x0, v0, a0, h, self._W)):
+                out[sl[name]][:n_mon] = values
+        elif group == "mobility":
+            out[sl["mobility_pairs"]] = bridge.mobility_matrix(x).ravel()
+        elif group == "compliance" and h > 0.0:   # at initialisation no step has been taken: 0
             for name, block in zip(("du_dF", "dud_dF", "dudd_dF"), bridge.compliance(h, x0, v0, a0, self._substeps)):
                 out[sl[f"{name}_pairs"]] = block.ravel()
-        out[sl["wd"]] = bridge.point_velocity(self._qd)
-        bad = np.flatnonzero(~np.isfinite(out[self._lazy]))
-        if bad.size:
-            raise FloatingPointError(f"output {self._out_names[self._lazy.start + bad[0]]} is not finite")
+        elif group == "points":
+            out[sl["wd"]] = bridge.point_velocity(self._qd)
+        for part in self._lazy_slices[group]:
+            bad = np.flatnonzero(~np.isfinite(out[part]))
+            if bad.size:
+                raise FloatingPointError(f"output {self._out_names[part.start + bad[0]]} is not finite")
