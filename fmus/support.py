@@ -11,6 +11,7 @@ package (``fmus/build.py``).  Why each of these is needed: docs/pitfalls.md.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import pickle
 import re
@@ -35,6 +36,7 @@ INFRA_ATTRS = frozenset({"vars", "log_queue", "instance_name", "resources", "vis
 # drops them: that step was a trial) and the kinds already logged (once per instance)
 TRANSIENT_ATTRS = frozenset({"_held", "_warned"})
 _IMMUTABLE = (int, float, complex, str, bytes, bool, type(None), frozenset, tuple)
+_IMMUTABLE_TYPES = frozenset(_IMMUTABLE)
 TIME_RTOL = 1e-9  # a step must start where the last one ended, to this fraction of the step (or 4 ulps)
 MAX_SUBSTEPS = 10_000   # internal steps per communication step: more would hang the host
 # physical bounds of the exchanged quantities: beyond them the slaves flag and warn (a plain
@@ -143,10 +145,13 @@ def _number(value) -> str:
 
 
 def _copy(value):
-    if isinstance(value, _IMMUTABLE):
+    kind = type(value)
+    if kind in _IMMUTABLE_TYPES or isinstance(value, _IMMUTABLE):
         return value
-    if isinstance(value, np.ndarray):
+    if kind is np.ndarray:
         return value.copy()
+    if dataclasses.is_dataclass(value) and kind.__dataclass_params__.frozen:
+        return value      # the kernels' states: frozen, their arrays replaced by every step, never written
     return copy.deepcopy(value)
 
 

@@ -9,7 +9,7 @@ import numpy as np
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Integer, fmi2Real, fmi2ValueReference)
 
 from .fmu_parameters import CHOICES, choice_value
 
@@ -68,6 +68,7 @@ class _Log:
 
 
 _NAMES = iter(range(1, 1 << 62))
+_DOUBLE_P = ctypes.POINTER(fmi2Real)
 
 
 def fmi_value(variable, value):
@@ -102,6 +103,7 @@ class Instance:
         self.fmu.instantiate(callbacks=log.callbacks, loggingOn=True)
         self.alive, self.initialised = True, False
         self.current = None
+        self._refs = {}        # names -> their value references as a C array (the hot paths)
 
     def set(self, values: dict):
         by_type = {}
@@ -121,6 +123,28 @@ class Instance:
 
     def get(self, names) -> np.ndarray:
         return np.array(self.fmu.getReal([self.vr[n] for n in names]))
+
+    def _c_refs(self, names: tuple):
+        refs = self._refs.get(names)
+        if refs is None:
+            refs = self._refs[names] = (fmi2ValueReference * len(names))(*(self.vr[n] for n in names))
+        return refs
+
+    def set_reals(self, names: tuple, values) -> None:
+        """Set Real variables ``names`` (a tuple, reused: its value references are looked up
+        once) to ``values``, in one fmi2SetReal."""
+        n = len(names)
+        self.fmu.fmi2SetReal(self.fmu.component, self._c_refs(names), n, (fmi2Real * n)(*values))
+
+    def set_integers(self, names: tuple, values) -> None:
+        n = len(names)
+        self.fmu.fmi2SetInteger(self.fmu.component, self._c_refs(names), n, (fmi2Integer * n)(*values))
+
+    def get_reals(self, names: tuple) -> np.ndarray:
+        """Real variables ``names`` (a tuple, reused) in one fmi2GetReal, into a new array."""
+        out = np.empty(len(names))
+        self.fmu.fmi2GetReal(self.fmu.component, self._c_refs(names), len(names), out.ctypes.data_as(_DOUBLE_P))
+        return out
 
     def get_integer(self, name) -> int:
         return int(self.fmu.getInteger([self.vr[name]])[0])

@@ -173,8 +173,16 @@ class CosimSystem:
         self._axle_mass = fleet.axle_masses()
         # the vehicles' own impulse mobility: from the matrices the master sets on their FMUs
         self._own_mobility = fleet_mobility(fleet)
-        # each vehicle FMU's outputs q_i, qd_i, qdd_i in the order of its DOFs
-        self._q_names = [[f"{name}_{i}" for name in ("q", "qd", "qdd") for i in range(1, v.n_dofs + 1)]
+        # what a pass sets and reads, by name tuples built once (Instance.set_reals ...): the
+        # bridge's inputs, its deck motion; each vehicle's real inputs, modes, forces, DOFs
+        slots = range(1, fleet.n_axles + 1)
+        self._bridge_in = tuple(f"{q}_{i}" for q in ("x", "v", "a", "F", "J") for i in slots)
+        self._deck_out = tuple(f"{q}_{i}" for q in ("u", "ud", "udd") for i in slots)
+        own = [range(1, v.n_axles + 1) for v in fleet.vehicles]
+        self._vehicle_in = [tuple(f"{q}_{a}" for q in ("u", "ud", "udd", "P", "J") for a in axles) for axles in own]
+        self._vehicle_modes = [tuple(f"mode_{a}" for a in axles) for axles in own]
+        self._vehicle_force = [tuple(f"p_c_{a}" for a in axles) for axles in own]
+        self._q_names = [tuple(f"{name}_{i}" for name in ("q", "qd", "qdd") for i in range(1, v.n_dofs + 1))
                          for v in fleet.vehicles]
         self.tyre = scenario.tyre if scenario.contact == "compliant" else None
         self.h_macro = scenario.crossing_time / scenario.steps
@@ -232,20 +240,21 @@ class CosimSystem:
                            "wd": [f"wd_{p}" for p in range(1, len(self.deck_points) + 1)],
                            "kinetic": ["kinetic_energy"],
                            "mobility": [f"mobility_{i}_{l}" for i in range(1, N + 1) for l in range(1, N + 1)]}
-        self._out_names = [name for names in groups.values() for name in names]
+        self._on_demand = {key: tuple(names) for key, names in self._on_demand.items()}
+        self._out_names = tuple(name for names in groups.values() for name in names)
         ends = np.cumsum([0] + [len(names) for names in groups.values()]).tolist()
         self._out_slices = {key: slice(a, b) for key, a, b in zip(groups, ends, ends[1:])}
 
     def _bridge_outputs(self) -> dict:
         """The bridge FMU's outputs now, by group (see _read_bridge_layout)."""
-        values = self._bridge_fmu.get(self._out_names)
+        values = self._bridge_fmu.get_reals(self._out_names)
         return {key: values[part] for key, part in self._out_slices.items()}
 
     def _bridge_output_at(self, state, key) -> np.ndarray:
         """An output group of the bridge FMU at ``state``, read from its snapshot (the FMU is
         put back there: the next step restores its own start anyway)."""
         self._bridge_fmu.restore(state.snapshots[0])
-        return self._bridge_fmu.get(self._on_demand[key])
+        return self._bridge_fmu.get_reals(self._on_demand[key])
 
     def reconfigure(self, scenario):
         """Simulate ``scenario`` next with the same FMU instances (a parameter sweep).
@@ -470,8 +479,8 @@ class CosimSystem:
         on = (mode != AHEAD) & (mode != GONE)
         x0 = self.positions(t0)
         v0, a0 = float(self.speed.speed(t0)), float(self.speed.acceleration(t0))
-        kinematics = {**{f"x_{i}": x0[i - 1] for i in self._idx}, **{f"v_{i}": v0 for i in self._idx},
-                      **{f"a_{i}": a0 for i in self._idx}}
+        N = self.fleet.n_axles
+        kinematics = np.concatenate([x0, np.full(N, v0), np.full(N, a0)])
         # vehicles wholly off the bridge do not act on it: not stepped (one ahead rests on a
         # flat road, so a late catch-up step is exact; one gone is left behind)
         return _MacroStep(state=state, t0=t0, h=h, on=on, road=on_road(self.fleet.axles, mode),
@@ -513,10 +522,9 @@ class CosimSystem:
         self._checkpoint(step, rollback)
         state, on, N = step.state, step.on, self.fleet.n_axles
         J = step.impulses   # set on every pass: a nonzero J acts at the start of every step
-        self._bridge_fmu.set({**step.kinematics, **{f"F_{i}": F[i - 1] for i in self._idx},
-                              **{f"J_{i}": J[i - 1] * on[i - 1] for i in self._idx}})
+        self._bridge_fmu.set_reals(self._bridge_in, np.concatenate([step.kinematics, F, J * on]))
         self._bridge_fmu.step(step.t0, step.h)
-        deck = self._bridge_fmu.get([f"{q}_{i}" for q in ("u", "ud", "udd") for i in self._idx]).reshape(3, N)
+        deck = self._bridge_fmu.get_reals(self._deck_out).reshape(3, N)
         deck[:, ~on] = 0.0        # off the bridge: a flat, rigid road at the deck's entry level
         deck[0, ~on] = self.u_approach
         # Jacobi: the vehicles see the deck of the step's start, not this step's
@@ -524,16 +532,13 @@ class CosimSystem:
         if self.scheme == "jacobi":
             seen[0, ~on] = self.u_approach
         pc = np.zeros(N)
+        P = np.where(state.mode == IMPACT, F, 0.0)
         for j in step.stepped:
-            vehicle, axles = self._vehicle_fmus[j], range(self.fleet.axles[j].start, self.fleet.axles[j].stop)
-            inputs = {}
-            for a, i in enumerate(axles, start=1):
-                inputs.update({f"u_{a}": seen[0, i], f"ud_{a}": seen[1, i], f"udd_{a}": seen[2, i],
-                               f"mode_{a}": step.fmu_mode[i], f"P_{a}": F[i] if state.mode[i] == IMPACT else 0.0,
-                               f"J_{a}": J[i]})
-            vehicle.set(inputs)
+            vehicle, ax = self._vehicle_fmus[j], self.fleet.axles[j]
+            vehicle.set_reals(self._vehicle_in[j], np.concatenate([seen[0, ax], seen[1, ax], seen[2, ax], P[ax], J[ax]]))
+            vehicle.set_integers(self._vehicle_modes[j], step.fmu_mode[ax])
             vehicle.step(step.t0, step.h)
-            pc[self.fleet.axles[j]] = vehicle.get([f"p_c_{a}" for a in range(1, len(axles) + 1)])
+            pc[ax] = vehicle.get_reals(self._vehicle_force[j])
         return deck, pc
 
     def _residual(self, step, F, pc) -> float:
@@ -566,21 +571,21 @@ class CosimSystem:
         key = (tuple(X), tuple(deck))
         names = self._jacobian_names.get(key)
         if names is None:
-            bridge = [f"{q}_dF_{b + 1}_{l + 1}" for q in ("du", "dud", "dudd") for b in deck for l in X]
+            bridge = tuple(f"{q}_dF_{b + 1}_{l + 1}" for q in ("du", "dud", "dudd") for b in deck for l in X)
             rows = {}
             for j in sorted(set(self.vehicle_of[X])):
                 first = self.fleet.axles[j].start
                 mine = [i for i in X if self.vehicle_of[i] == j]
                 cols = [b for b in deck if self.vehicle_of[b] == j]
                 rows[j] = ([int(np.flatnonzero(X == i)[0]) for i in mine], [int(np.flatnonzero(deck == b)[0]) for b in cols],
-                           [f"dp_c_{q}_{i - first + 1}_{b - first + 1}" for q in ("du", "dud", "dudd") for i in mine
-                            for b in cols])
+                           tuple(f"dp_c_{q}_{i - first + 1}_{b - first + 1}" for q in ("du", "dud", "dudd")
+                                 for i in mine for b in cols))
             names = self._jacobian_names[key] = (bridge, rows)
         bridge, rows = names
-        C = self._bridge_fmu.get(bridge).reshape(3, len(deck), len(X))
+        C = self._bridge_fmu.get_reals(bridge).reshape(3, len(deck), len(X))
         jacobian = -np.eye(len(X))
         for j, (mine, cols, vehicle) in rows.items():
-            S = self._vehicle_fmus[j].get(vehicle).reshape(3, len(mine), len(cols))
+            S = self._vehicle_fmus[j].get_reals(vehicle).reshape(3, len(mine), len(cols))
             jacobian[mine] += np.einsum("kab,kbl->al", S, C[:, cols])
         return jacobian
 
@@ -615,9 +620,9 @@ class CosimSystem:
             inst = self._vehicle_fmus[j]
             snaps[1 + j] = inst.snapshot()
             clocks[j] = t1
-            q = inst.get(self._q_names[j]).reshape(3, -1).T        # (n_dofs, 3): q, qd, qdd
+            q = inst.get_reals(self._q_names[j]).reshape(3, -1).T        # (n_dofs, 3): q, qd, qdd
             axle[:, fleet.axles[j]], body[:, fleet.bodies[j]] = (part.T for part in fleet.split(j, q))
-            road_force[fleet.axles[j]] = inst.get([f"p_c_{a}" for a in range(1, fleet.vehicles[j].n_axles + 1)])
+            road_force[fleet.axles[j]] = inst.get_reals(self._vehicle_force[j])
         out = self._bridge_outputs()
         on = step.on
         u, ud, udd = (np.where(on, row, 0.0) for row in deck)
@@ -639,7 +644,7 @@ class _MacroStep:
     road: np.ndarray        # axles on the road, of vehicles partly on the bridge
     stepped: tuple          # vehicles whose FMU steps (partly or wholly on the bridge)
     unknown: np.ndarray     # indices of the axles whose force is iterated (contact, tyre)
-    kinematics: dict        # the bridge FMU's x_i, v_i, a_i at the step's start
+    kinematics: np.ndarray  # the bridge FMU's x_i, v_i, a_i at the step's start, in turn
     fmu_mode: list          # the vehicle FMUs' mode input
     impulses: np.ndarray    # the FMUs' J inputs: impulses at the step's start (N s), mostly 0
 

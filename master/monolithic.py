@@ -250,17 +250,26 @@ class CoupledSystem:
                 if j in moving:
                     groups.setdefault(tuple(phases[fleet.axles[j]]), []).append(j)
             for codes, js in groups.items():
-                # the group's vehicles on a batch axis before the columns: states (n, m, 1)
-                # broadcast against inputs (n_axles, m, width)
-                start = LinearState(*(np.stack([fleet.dofs(j, getattr(state, a), getattr(state, b)) for j in js],
-                                               axis=1)[..., None] for a, b in zip(AXLE_MOTION, BODY_MOTION)),
-                                    np.stack([state.F[fleet.axles[j]] for j in js], axis=1)[..., None])
-                inputs = Inputs(*(np.stack([e[fleet.axles[j]] for j in js], axis=1) for e in ends))
-                end = phase_step(self.stepper, h, fleet.vehicles[js[0]], np.array(codes), start, inputs, self.g)
-                for i, j in enumerate(js):
+                if len(js) == 1:        # one vehicle: states (n, 1) against inputs (n_axles, width)
+                    j = js[0]
+                    start = LinearState(*(fleet.dofs(j, getattr(state, a), getattr(state, b))[:, None]
+                                          for a, b in zip(AXLE_MOTION, BODY_MOTION)), state.F[fleet.axles[j]][:, None])
+                    inputs = Inputs(*(e[fleet.axles[j]] for e in ends))
+                    end = phase_step(self.stepper, h, fleet.vehicles[j], np.array(codes), start, inputs, self.g)
+                    ends_of = [(j, lambda arr: arr)]
+                else:
+                    # the group's vehicles on a batch axis before the columns: states (n, m, 1)
+                    # broadcast against inputs (n_axles, m, width)
+                    start = LinearState(*(np.stack([fleet.dofs(j, getattr(state, a), getattr(state, b)) for j in js],
+                                                   axis=1)[..., None] for a, b in zip(AXLE_MOTION, BODY_MOTION)),
+                                        np.stack([state.F[fleet.axles[j]] for j in js], axis=1)[..., None])
+                    inputs = Inputs(*(np.stack([e[fleet.axles[j]] for j in js], axis=1) for e in ends))
+                    end = phase_step(self.stepper, h, fleet.vehicles[js[0]], np.array(codes), start, inputs, self.g)
+                    ends_of = [(j, lambda arr, i=i: arr[:, i]) for i, j in enumerate(js)]
+                for j, mine in ends_of:
                     for a, b, arr in zip(AXLE_MOTION, BODY_MOTION, (end.q, end.qd, end.qdd)):
-                        out[a][fleet.axles[j]], out[b][fleet.bodies[j]] = fleet.split(j, arr[:, i])
-                    out["F"][fleet.axles[j]] = end.p[:, i]
+                        out[a][fleet.axles[j]], out[b][fleet.bodies[j]] = fleet.split(j, mine(arr))
+                    out["F"][fleet.axles[j]] = mine(end.p)
         return out
 
     def _interface(self, cols, C, T, scale, nD):

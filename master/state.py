@@ -21,7 +21,9 @@ class Mode(IntEnum):
     TYRE = 5      # compliant contact: the wheel on its tyre (separates by itself)
 
 
-AHEAD, CONTACT, FLIGHT, IMPACT, GONE, TYRE = Mode
+# plain ints for the hot paths: comparing an array with an IntEnum member looks up numpy's
+# hooks on the enum class at every comparison (measured: 3 % of a monolithic run)
+AHEAD, CONTACT, FLIGHT, IMPACT, GONE, TYRE = (int(m) for m in Mode)
 
 
 @dataclass(frozen=True)

@@ -32,11 +32,12 @@ def same_events(mono, co, tol):
 # every separation's ends.  The impact matching is an SLSQP search over a flat objective
 # (many pulses meet eqs. 67-73): from such differences it may end at another admissible
 # pulse, up to 3.7e-2 apart in p_im and dt and 1.1e-3 in the impulse (alpha = 0.72's second
-# impact, whose D_m then differs by 3.5e-8; every other impact of the sweep within 2e-8).  The pulse's end value p_c0 is left
+# impact, whose D_m then differs by 3.5e-8; every other impact of the sweep within 2e-8), and
+# the events that follow by up to 2.3e-7 m (the three-vehicle convoy at alpha = 0.72).  The pulse's end value p_c0 is left
 # out: eq. 73 only keeps it within 5 % of the force that follows, and with a short pulse
 # nothing else depends on it (measured 9 % apart with every other figure within 1e-8).
 RTOL, EVENT_TOL = 1e-10, 2e-9
-RTOL_IMPACT, EVENT_TOL_IMPACT = 1e-7, 1e-7
+RTOL_IMPACT, EVENT_TOL_IMPACT = 1e-7, 5e-7
 PULSE_RTOL = dict(impulse=2e-3, p_im=5e-2, dt=5e-2, p_c_after=1e-3)
 
 

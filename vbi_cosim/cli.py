@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from master.coupling import ACCELERATIONS
+from master.coupling import ACCELERATIONS, DEFAULT_ACCELERATION
 from master.fmu_system import SCHEMES
 from master.scenario import PRESETS, RECONTACT, preset, steps_for_macro_step
 from master.solver import SOLVERS, SolverError
@@ -84,7 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--scheme", choices=SCHEMES, default=None,
                      help="co-simulation coupling (default implicit; explicit ones need compliant contact)")
     run.add_argument("--acceleration", choices=tuple(ACCELERATIONS), default=None,
-                     help="implicit coupling's fixed-point acceleration (default iqn-ils)")
+                     help=f"how the implicit coupling solves each step's interface (default {DEFAULT_ACCELERATION}: "
+                          "Newton on the FMUs' interface matrices; iqn-ils, aitken: fixed-point acceleration)")
     run.add_argument("--coupling-tol", type=number, default=None, metavar="TOL",
                      help="implicit coupling tolerance on the contact forces, relative to the axle load "
                      "(default 1e-10)")

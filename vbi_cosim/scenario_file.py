@@ -65,7 +65,7 @@ Schema (units SI; [..] optional unless marked required)::
     theta = 1.4
     recontact = "impact"                  # ignore | no-impact | impact | plastic, or one each
     scheme = "implicit"                   # implicit | gauss-seidel | jacobi (cosim)
-    acceleration = "iqn-ils"              # iqn-ils | aitken (cosim, implicit)
+    acceleration = "newton"               # newton (the FMUs' interface matrices) | iqn-ils | aitken (cosim, implicit)
     coupling_tol = 1e-10
     free_time = 0.0                       # free vibration after the last exit (s)
 
@@ -83,7 +83,7 @@ import math
 import sys
 from pathlib import Path
 
-from master.coupling import ACCELERATIONS
+from master.coupling import ACCELERATIONS, DEFAULT_ACCELERATION
 from master.fmu_system import SCHEMES, solve_cosim
 from master.impact import ImpactSettings
 from master.scenario import (CONTACT_MODELS, RECONTACT, Scenario, fundamental_frequency, speed_from_alpha,
@@ -107,7 +107,7 @@ __all__ = ["load_scenario", "loads_scenario", "SOLVER_DEFAULTS", "SOLVERS", "sol
 
 INTEGRATORS = ("wilson", "newmark")
 #: Solver options that are not part of a Scenario, with their defaults.
-SOLVER_DEFAULTS = dict(solver="cosim", scheme="implicit", acceleration="iqn-ils", coupling_tol=1e-10)
+SOLVER_DEFAULTS = dict(solver="cosim", scheme="implicit", acceleration=DEFAULT_ACCELERATION, coupling_tol=1e-10)
 
 _TOP = ("name", "g", "bridge", "roughness", "vehicles", "convoy", "speed", "contact", "solver", "impact")
 _BRIDGE = ("spans", "EI", "rhoA", "ends", "left", "right", "modes", "damping", "monitors")
@@ -566,6 +566,6 @@ def solve_scenario(scenario, options, **kw):
     """Simulate with the solver the options name (master.fmu_system.solve_cosim or master.solver.solve)."""
     if options.get("solver", "cosim") == "cosim":
         return solve_cosim(scenario, scheme=options.get("scheme", "implicit"),
-                           acceleration=options.get("acceleration", "iqn-ils"),
+                           acceleration=options.get("acceleration", DEFAULT_ACCELERATION),
                            tol=options.get("coupling_tol", 1e-10), **kw)
     return solve(scenario, **kw)

@@ -123,7 +123,7 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
     # three periods of its first mode
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.5, step_size=0.001)
     # built in setup(), never mutated afterwards: rollback shares them instead of copying
-    SHARED_STATE = frozenset({"_bridge", "_static", "_W", "_slices", "_out_names"})
+    SHARED_STATE = frozenset({"_bridge", "_static", "_W", "_slices", "_out_names", "_lazy_of", "_lazy_slices"})
 
     def __init__(self, axles=1, spans=6, monitors=8, modal=50, points=201, choices="enumeration", **kwargs):
         super().__init__(**kwargs)

@@ -144,7 +144,7 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
 
     # built in setup(), never changed afterwards: shared by reference in rollback states
-    SHARED_STATE = frozenset({"_vehicle", "_stepper", "_tyre", "_speed", "_names"})
+    SHARED_STATE = frozenset({"_vehicle", "_stepper", "_tyre", "_speed", "_names", "_rigid_sensitivities"})
 
     def __init__(self, choices="enumeration", vehicle="half-car", **kwargs):
         super().__init__(**kwargs)
@@ -160,6 +160,9 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
             q=tuple(f"{name}_{i}" for name in ("q", "qd", "qdd") for i in range(1, n + 1)),
             n=n, na=na)
         self._last_step, self._sensitivity = None, np.zeros((na, 4 * na))
+        # rigid phases: the sensitivity depends on the phases and h alone (linear_phases.
+        # force_sensitivity), so it is kept by them; a cache of pure values, shared by rollback
+        self._rigid_sensitivities = {}
         for a in axles:
             for b in axles:
                 for k, (name, unit, wrt) in enumerate(SENSITIVITIES):
@@ -257,8 +260,14 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
             phases, state, start, end, h = self._last_step
             self._last_step = None
             try:   # a getter must not raise (pythonfmu: fmi2Fatal): a failure stops the FMU instead
-                self._sensitivity = force_sensitivity(self._stepper, h, self._vehicle, phases, self.substeps, state,
-                                                      start, end, self.g, self._tyre)
+                key = (tuple(int(c) for c in phases), h) if not np.any(phases == COMPLIANT) else None
+                cached = self._rigid_sensitivities.get(key)
+                if cached is None:
+                    cached = force_sensitivity(self._stepper, h, self._vehicle, phases, self.substeps, state, start,
+                                               end, self.g, self._tyre)
+                    if key is not None and len(self._rigid_sensitivities) < 64:
+                        self._rigid_sensitivities[key] = cached
+                self._sensitivity = cached
             except Exception as exc:   # noqa: BLE001
                 self._sensitivity = np.full_like(self._sensitivity, np.nan)
                 self._fail(f"the contact forces' sensitivity: {type(exc).__name__}: {exc}")
