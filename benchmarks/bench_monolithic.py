@@ -1,22 +1,20 @@
-"""Monolithic solver speed: the paper case and a large case (3 spans, 50 modes, 20 vehicles,
-20,000 steps).  Prints wall time and steps per second.  Not a test: machines are shared.
+"""Monolithic solver speed: the paper case and the large case (examples/large_3span_20_vehicles.toml:
+3 spans, 50 modes, 20 vehicles) at 20,000 steps.  Prints wall time and steps per second.  Not a test: machines are shared.
 
     python benchmarks/bench_monolithic.py
 """
 import time
+from pathlib import Path
 
 from master.solver import solve
-from master.scenario import Scenario, paper_scenario
-from vbi_kernels.bridge.beam import Beam
-from vbi_kernels.vehicle.kinematics import SpeedLaw
-from vbi_kernels.vehicle.model import Vehicle
+from master.scenario import paper_scenario
+from vbi_cosim.scenario_file import load_scenario
 
 
 def large_case(steps=20000):
-    beam = Beam.uniform((30.0, 40.0, 30.0), 8e10, 1.2e4)
-    vehicles = tuple(Vehicle(M1=4e3, M2=1.6e4, k=1.6e4 * (2 * 3.1416 * 2.0) ** 2, c=1.2e4, offset=8.0 * i)
-                     for i in range(20))
-    return Scenario(beam, vehicles, SpeedLaw(25.0), n_modes=50, steps=steps, recontact="no-impact")
+    """examples/large_3span_20_vehicles.toml (3 spans, 50 modes, 20 vehicles) at ``steps``."""
+    scenario, _ = load_scenario(Path(__file__).resolve().parents[1] / "examples" / "large_3span_20_vehicles.toml")
+    return scenario.with_(steps=steps)
 
 
 def timed(name, scenario):

@@ -284,7 +284,7 @@ def test_readme_says_how_to_reach_the_command():
     using = text[text.index("## Using it"):]
     assert "`. .venv/bin/activate`" in using and "`.venv/bin/vbi-cosim`" in using
     assert re.search(r"```bash\n\. \.venv/bin/activate\n", using)
-    assert len(readme_commands()) == 16
+    assert len(readme_commands()) == 17
 
 
 @pytest.mark.parametrize("words", readme_commands(), ids=lambda w: " ".join(w) or "reproduction")

@@ -215,3 +215,18 @@ def test_multi_span_crawl_speed_limit(name):
     crawl = solve(scenario.with_(steps=math.ceil(scenario.crossing_time / h)))
     np.testing.assert_allclose(crawl.Dd_points, 1.0, rtol=0, atol=tol_d)
     assert 0.0 <= 1.0 - crawl.min_contact_force_ratio < tol_pc and not crawl.separations
+
+
+def test_the_large_example_agrees_between_the_solvers():
+    """examples/large_3span_20_vehicles.toml (the speed benchmark's large case: 20 vehicle FMUs
+    on one bridge of 20 axle slots, 50 modes), at its 2000 steps: the co-simulation's D_d,
+    D_m and smallest contact force equal the monolithic solver's to the coupling tolerance.
+    (Not with fewer: at 1000 steps and below Wilson-theta on rigid contact diverges here,
+    in both solvers, as it did before the multi-axle code.)"""
+    scenario, options = load_scenario(EXAMPLES / "large_3span_20_vehicles.toml")
+    assert options["solver"] == "cosim" and len(scenario.vehicles) == 20 and scenario.n_modes == 50
+    assert scenario.steps == 2000 and len(scenario.beam.spans) == 3
+    mono, co = solve(scenario), solve_cosim(scenario)
+    for key in ("Dd", "Dm", "min_contact_force_ratio"):
+        assert getattr(co, key) == pytest.approx(getattr(mono, key), rel=1e-10), key
+    assert mono.separations == co.separations == []
