@@ -50,10 +50,12 @@ class Crossing:
         return entering, leaving
 
 
-def moving(axles, mode) -> list:
+def moving(axles, mode) -> np.ndarray:
     """The vehicles that are stepped (``axles``: each vehicle's slice of the axle arrays):
     not wholly ahead of the bridge nor wholly past it."""
-    return [j for j, ax in enumerate(axles) if not (np.all(mode[ax] == AHEAD) or np.all(mode[ax] == GONE))]
+    starts = [ax.start for ax in axles]
+    off = (np.logical_and.reduceat(mode == AHEAD, starts) | np.logical_and.reduceat(mode == GONE, starts))
+    return np.flatnonzero(~off)
 
 
 def on_road(axles, mode) -> np.ndarray:

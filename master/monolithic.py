@@ -70,6 +70,11 @@ class CoupledSystem:
         self.road_level = float(bridge.roughness(np.zeros(1))[0][0])
         # the vehicles in groups of equal matrices, stepped together in one batch
         self._kinds = [np.flatnonzero(np.array(fleet.kind) == k) for k in sorted(set(fleet.kind))]
+        # per kind, each vehicle's DOF vector as indices into the fleet's axle motion followed
+        # by its body motion, and its axles (``_vehicle_columns``): (vehicles, n), (vehicles, n_axles)
+        self._kind_dofs = [np.stack([_dof_index(fleet, j) for j in kind]) for kind in self._kinds]
+        self._kind_axles = [np.stack([np.arange(fleet.axles[j].start, fleet.axles[j].stop) for j in kind])
+                            for kind in self._kinds]
 
     # -- what the solver loop and the recorder read (the co-simulation system has the same) --
     @property
@@ -240,36 +245,36 @@ class CoupledSystem:
         axle's phase and end inputs u, u', u'', P); the vehicles of one kind and the same
         phases in one call.  The others keep their state.  Returns the fleet's arrays
         (axle motion y1.., body motion y2.., forces F), each (rows, width)."""
-        fleet = self.fleet
-        out = {name: np.repeat(getattr(state, name)[:, None], width, axis=1)
-               for name in AXLE_MOTION + BODY_MOTION + ("F",)}
-        moving = set(moving_vehicles(fleet.axles, state.mode))
-        for kind in self._kinds:
-            groups = {}
-            for j in kind:
-                if j in moving:
-                    groups.setdefault(tuple(phases[fleet.axles[j]]), []).append(j)
-            for codes, js in groups.items():
-                if len(js) == 1:        # one vehicle: states (n, 1) against inputs (n_axles, width)
-                    j = js[0]
-                    start = LinearState(*(fleet.dofs(j, getattr(state, a), getattr(state, b))[:, None]
-                                          for a, b in zip(AXLE_MOTION, BODY_MOTION)), state.F[fleet.axles[j]][:, None])
-                    inputs = Inputs(*(e[fleet.axles[j]] for e in ends))
-                    end = phase_step(self.stepper, h, fleet.vehicles[j], np.array(codes), start, inputs, self.g)
-                    ends_of = [(j, lambda arr: arr)]
+        N = self.fleet.n_axles
+        # the fleet's motion as one array per order, axles then body DOFs: a vehicle's DOF
+        # vector is a gather from it (_kind_dofs), its step's result a scatter back
+        motion = [np.concatenate([getattr(state, a), getattr(state, b)]) for a, b in zip(AXLE_MOTION, BODY_MOTION)]
+        out_motion = [np.repeat(m[:, None], width, axis=1) for m in motion]
+        F = np.repeat(state.F[:, None], width, axis=1)
+        moving = moving_vehicles(self.fleet.axles, state.mode)
+        for kind, all_dofs, all_axles in zip(self._kinds, self._kind_dofs, self._kind_axles):
+            on = np.flatnonzero(np.isin(kind, moving))
+            if not on.size:
+                continue
+            codes, group = np.unique(phases[all_axles[on]], axis=0, return_inverse=True)
+            for g, code in enumerate(codes):
+                rows = on[group.ravel() == g]
+                dofs, axles = all_dofs[rows].T, all_axles[rows].T          # (n, m), (n_axles, m)
+                if len(rows) == 1:      # one vehicle: states (n, 1) against inputs (n_axles, width)
+                    dofs, axles = dofs[:, 0], axles[:, 0]
+                    start = LinearState(*(m[dofs][:, None] for m in motion), state.F[axles][:, None])
                 else:
                     # the group's vehicles on a batch axis before the columns: states (n, m, 1)
                     # broadcast against inputs (n_axles, m, width)
-                    start = LinearState(*(np.stack([fleet.dofs(j, getattr(state, a), getattr(state, b)) for j in js],
-                                                   axis=1)[..., None] for a, b in zip(AXLE_MOTION, BODY_MOTION)),
-                                        np.stack([state.F[fleet.axles[j]] for j in js], axis=1)[..., None])
-                    inputs = Inputs(*(np.stack([e[fleet.axles[j]] for j in js], axis=1) for e in ends))
-                    end = phase_step(self.stepper, h, fleet.vehicles[js[0]], np.array(codes), start, inputs, self.g)
-                    ends_of = [(j, lambda arr, i=i: arr[:, i]) for i, j in enumerate(js)]
-                for j, mine in ends_of:
-                    for a, b, arr in zip(AXLE_MOTION, BODY_MOTION, (end.q, end.qd, end.qdd)):
-                        out[a][fleet.axles[j]], out[b][fleet.bodies[j]] = fleet.split(j, mine(arr))
-                    out["F"][fleet.axles[j]] = mine(end.p)
+                    start = LinearState(*(m[dofs][..., None] for m in motion), state.F[axles][..., None])
+                inputs = Inputs(*(e[axles] for e in ends))
+                end = phase_step(self.stepper, h, self.fleet.vehicles[kind[rows[0]]], code, start, inputs, self.g)
+                for arr, result in zip(out_motion, (end.q, end.qd, end.qdd)):
+                    arr[dofs] = result
+                F[axles] = end.p
+        out = {name: arr[:N] for name, arr in zip(AXLE_MOTION, out_motion)}
+        out.update({name: arr[N:] for name, arr in zip(BODY_MOTION, out_motion)})
+        out["F"] = F
         return out
 
     def _interface(self, cols, C, T, scale, nD):
@@ -350,3 +355,13 @@ class CoupledSystem:
             y1d[fleet.axles[j]], y2d[fleet.bodies[j]] = fleet.split(j, kicked.qd)
         kicked = replace(state, qd=state.qd + dqd, y1d=y1d, y2d=y2d)
         return self.instant(kicked.with_axle(s, mode=CONTACT, pulse=None))
+
+
+def _dof_index(fleet, j) -> np.ndarray:
+    """Vehicle j's DOF vector as indices into the fleet's [axle motion, body motion]."""
+    v = fleet.vehicles[j]
+    index = np.empty(v.n_dofs, dtype=int)
+    index[list(v.axle_dofs)] = np.arange(fleet.axles[j].start, fleet.axles[j].stop)
+    index[list(v.body_dofs)] = fleet.n_axles + np.arange(fleet.bodies[j].start, fleet.bodies[j].stop)
+    return index
+

@@ -117,6 +117,15 @@ class Stepper:
             except np.linalg.LinAlgError:   # a bare 'singular matrix' would name nothing
                 raise FloatingPointError("the step's effective mass matrix is singular in floating point: a "
                                          "parameter too large or too small for finite arithmetic?") from None
+        return self._end(h, x, v, a, a_tau)
+
+    def step_columns(self, h, m, c, k, x, v, a, f_tau):
+        """``step`` for dense (n, n) matrices and states (n, K): the DOFs first, K
+        independent columns (the same numbers as ``step`` on the transposed states)."""
+        return tuple(arr.T for arr in self.step(h, m, c, k, x.T, v.T, a.T, f_tau.T))
+
+    def _end(self, h, x, v, a, a_tau):
+        """The state at t + h from the start's and the collocated acceleration a_tau."""
         if h == 0:
             return x, v, a + (a_tau - a) / self.theta
         a1 = a + (a_tau - a) / self.theta

@@ -101,6 +101,10 @@ def phase_step(stepper, h, vehicle: LinearVehicle, phases, state: LinearState, e
 def _step(stepper, h, vehicle, codes, q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W) -> LinearState:
     """The step with the free axles' end forces P_end given (all arrays (rows,) + batch)."""
     n, theta = vehicle.n_dofs, stepper.theta
+    shape = q0.shape[1:]
+    if len(shape) > 1:     # the batch axes as K columns: below, every operation is a row gather or a product
+        q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W = (a.reshape(a.shape[0], -1) for a in
+                                                      (q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W))
     batch = q0.shape[1:]
     part = _partition(vehicle, tuple(int(c) for c in codes))
     F, H, held, free = part.F, part.H, part.held, part.free
@@ -115,9 +119,8 @@ def _step(stepper, h, vehicle, codes, q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W
     f -= _dot(part.M_FH, uddH) + _dot(part.C_FH, udH) + _dot(part.K_FH, uH)
 
     x0, v0, a0 = q0[F], qd0[F], qdd0[F]
-    if len(F):   # the stepper's dense form takes the DOFs last
-        x1, v1, a1 = (_dofs_first(a) for a in stepper.step(
-            h, part.M_FF, part.C_FF, part.K_FF, *(_dofs_last(a) for a in (x0, v0, a0, f))))
+    if len(F):
+        x1, v1, a1 = stepper.step_columns(h, part.M_FF, part.C_FF, part.K_FF, x0, v0, a0, f)
     else:
         x1, v1, a1 = x0, v0, a0
 
@@ -138,6 +141,8 @@ def _step(stepper, h, vehicle, codes, q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W
     q1, qd1, qdd1 = (np.empty((n,) + batch) for _ in range(3))
     for arr, onF, onH in ((q1, x1, u1), (qd1, v1, ud1), (qdd1, a1, udd1)):
         arr[F], arr[H] = onF, onH[held]
+    if len(shape) > 1:
+        q1, qd1, qdd1, p1 = (a.reshape((a.shape[0],) + shape) for a in (q1, qd1, qdd1, p1))
     return LinearState(q1, qd1, qdd1, p1)
 
 
@@ -329,12 +334,3 @@ def _lead(x, n, batch):
 def _dot(A, x):
     """A @ x over the leading axis of x, whatever its batch axes."""
     return A @ x if x.ndim <= 2 else np.tensordot(A, x, axes=1)
-
-
-def _dofs_last(x):
-    """(n,) + batch -> batch + (n,): the stepper's dense form."""
-    return x.T if x.ndim <= 2 else np.moveaxis(x, 0, -1)
-
-
-def _dofs_first(x):
-    return x.T if x.ndim <= 2 else np.moveaxis(x, -1, 0)
