@@ -265,6 +265,12 @@ MUTATIONS = (
              "diagonal): wrong with two wheels on the deck",
              ("tests/test_cosim.py::test_plastic_impacts_through_the_fmus_equal_the_monolithic_solver",
               COSIM_MULTI_AXLE)),
+    Mutation("newton-jacobian-without-acceleration-term", "master/fmu_system.py",
+             'jacobian[mine] += np.einsum("kab,kbl->al", S, C[:, cols])',
+             'jacobian[mine] += np.einsum("kab,kbl->al", S[:2], C[:2, cols])',
+             "coupling", "the interface Jacobian leaves out the contact force's dependence on the deck's "
+             "acceleration (the axle's inertia): Newton still converges, in more passes",
+             ("tests/test_cosim.py::test_newton_on_the_interface_matrices_takes_two_passes_a_step",)),
     Mutation("cosim-road-force-lost", "master/fmu_system.py",
              "F_out = np.where(on, F, np.where(step.road, road_force, 0.0))",
              "F_out = np.where(on, F, 0.0)",

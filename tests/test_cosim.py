@@ -401,3 +401,24 @@ def test_one_newton_step_on_the_interface_matrices_solves_a_macro_step(contact):
         assert (pc_new > 0).all()                                   # every wheel loaded: affine
         assert np.abs(pc - F).max() / weight > 1e-2                # the guess was far off ...
         assert np.abs(pc_new - F_new).max() / weight < 1e-11       # ... one Newton step: rounding
+
+
+@pytest.mark.parametrize("multi_axle", [False, True], ids=["three 2-DOF vehicles", "half car and truck"])
+def test_newton_on_the_interface_matrices_takes_two_passes_a_step(multi_axle):
+    """The default acceleration: with rigid contact the macro step is affine in the forces,
+    so the Jacobian sum_k S_k C_k - I read after the first pass is exact and the second
+    pass meets the tolerance: at most two passes a step (one where nothing is unknown),
+    the residual at rounding, with several axles on the deck coupled through the deck and,
+    for the half car and the truck, through their bodies.  IQN-ILS needs more."""
+    from vbi_kernels.vehicle.presets import half_car, three_axle_truck
+
+    sc = _convoy(paper_scenario(0.5, rough=True, recontact="no-impact"), "no-impact")
+    if multi_axle:
+        sc = Scenario(beam=sc.beam, vehicles=(half_car(), three_axle_truck(offset=9.0)), speed=sc.speed,
+                      roughness=sc.roughness, n_modes=sc.n_modes, steps=sc.steps, recontact="no-impact")
+    newton, iqn = solve_cosim(sc), solve_cosim(sc, acceleration="iqn-ils")
+    stats = newton.extra["coupling"]
+    assert stats["scheme"] == "implicit/newton" and stats["iterations_max"] == 2, stats
+    assert stats["residual_max"] < 1e-13, stats
+    assert iqn.extra["coupling"]["iterations_mean"] > stats["iterations_mean"] + 0.3
+    assert newton.Dd == pytest.approx(iqn.Dd, rel=1e-9)
