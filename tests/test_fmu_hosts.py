@@ -690,7 +690,7 @@ def test_fmpy_runs_the_paper_ssps_within_the_stated_accuracy(paper_ssps, case, c
     assert abs(Dd - mono.Dd) > 0.3 * constant * h          # the constant is a measurement, not a loose bound
 
 
-def test_a_multi_axle_scenario_as_an_ssp_runs_in_fmpy_at_first_order(fmus, tmp_path):
+def test_a_multi_axle_scenario_as_an_ssp_runs_in_fmpy_at_first_order(tmp_path):
     """A half car on tyres as an SSP: the bridge of two axle slots and one VbiLinearVehicle
     component, each axle's force, kinematics and deck surface wired to its slot, the vehicle
     connectors listed once (v and a feed both slots).  fmpy's SSP reader (Jacobi) converges
@@ -701,11 +701,13 @@ def test_a_multi_axle_scenario_as_an_ssp_runs_in_fmpy_at_first_order(fmus, tmp_p
     from vbi_kernels.vehicle.presets import half_car
     from vbi_kernels.vehicle.tyre import Tyre
 
+    # its own build folder: a 2-axle bridge written into the shared one would replace the
+    # 1-axle build the other tests of this module load from there
     base, errors = paper_scenario(0.3), []
     for steps in (400, 800):
         sc = Scenario(base.beam, (half_car(),), base.speed, steps=steps, contact="compliant",
                       tyre=Tyre("linear", 2e7, 0.0), recontact="no-impact")
-        ssp = write_ssp(tmp_path / f"half{steps}.ssp", sc, fmu_dir=fmus["VbiBridge"].parent)
+        ssp = write_ssp(tmp_path / f"half{steps}.ssp", sc, fmu_dir=tmp_path / "fmus")
         with zipfile.ZipFile(ssp) as z:
             assert {"resources/VbiBridge.fmu", "resources/VbiLinearVehicle.fmu"} <= set(z.namelist())
         ssd = read_ssd(str(ssp))
@@ -720,7 +722,7 @@ def test_a_multi_axle_scenario_as_an_ssp_runs_in_fmpy_at_first_order(fmus, tmp_p
     from vbi_kernels.vehicle.presets import three_axle_truck
     mixed = Scenario(base.beam, (half_car(), three_axle_truck(offset=12.0)), base.speed, steps=200,
                      contact="compliant", tyre=Tyre("linear", 2e7, 0.0))
-    ssp = write_ssp(tmp_path / "mixed.ssp", mixed, fmu_dir=fmus["VbiBridge"].parent)
+    ssp = write_ssp(tmp_path / "mixed.ssp", mixed, fmu_dir=tmp_path / "fmus")
     sources = {c.name: c.source for c in read_ssd(str(ssp)).system.elements}
     assert len(set(sources.values())) == 3 and set(zipfile.ZipFile(ssp).namelist()) >= set(sources.values())
     assert ("vehicle2", "p_c_3", "bridge", "F_5") in set(connections(2, [2, 3]))
