@@ -16,7 +16,7 @@ from vbi_kernels.bridge.roughness import Harmonic, Smooth
 from vbi_kernels.common.steppers import make_stepper
 from vbi_kernels.vehicle.kinematics import SpeedLaw
 from vbi_kernels.vehicle.linear import LinearFleet
-from vbi_kernels.vehicle.model import GRAVITY, Fleet, Vehicle
+from vbi_kernels.vehicle.model import GRAVITY, Vehicle
 from vbi_kernels.vehicle.phases import CONTACT_MODELS
 
 from .impact import ImpactSettings
@@ -166,17 +166,8 @@ class Scenario:
 
     @property
     def two_dof(self) -> bool:
-        """Whether every vehicle is the paper's 2-DOF model (what the vehicle FMU carries)."""
+        """Whether every vehicle is the paper's 2-DOF model (an SSP then uses VbiVehicle)."""
         return all(isinstance(v, Vehicle) for v in self.vehicles)
-
-    def fleet(self) -> Fleet:
-        """The 2-DOF vehicles as one Fleet (the co-simulation's); ParameterError if any is not."""
-        if not self.two_dof:
-            j = next(j for j, v in enumerate(self.vehicles) if not isinstance(v, Vehicle))
-            raise ParameterError(f"vehicles[{j}]", f"a LinearVehicle with {self.vehicles[j].n_axles} axles",
-                                 "the vehicle FMU carries the 2-DOF vehicle only: solve with solver = "
-                                 "'monolithic'")
-        return Fleet.of(self.vehicles)
 
     def linear_fleet(self) -> LinearFleet:
         """Every vehicle as a LinearVehicle, the axles numbered through the fleet (built

@@ -92,7 +92,7 @@ def reproduce(out="results", *, workers=1, progress=True, sweeps=None, figures=T
         r.write_csv(os.path.join(out, name))
         summary["files"].append(os.path.join(out, name))
         summary["histories"][treatment] = dict(
-            file=name, alpha=HISTORY_ALPHA, weight=float(scenario.fleet().weight(scenario.g)[0]),
+            file=name, alpha=HISTORY_ALPHA, weight=float(scenario.linear_fleet().weight(scenario.g)[0]),
             steps=scenario.steps, length=r.length, crossing_time=r.crossing_time, Dd=r.Dd, Dm=r.Dm,
             separations=r.separations, impacts=[{k: v for k, v in imp.items() if k != "velocity"} for imp in r.impacts],
             impact_settings=dict(beta=scenario.impact.beta, shape=scenario.impact.shape))
