@@ -29,7 +29,7 @@ its p linear from p_0 to the tyre force of the end state, solved jointly for all
 """
 from __future__ import annotations
 
-import functools
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -167,10 +167,24 @@ class _Partition:
     K_H: np.ndarray
 
 
-@functools.lru_cache(maxsize=1024)
+#: each vehicle's partitions by phase codes, kept while the vehicle lives (a sweep makes new
+#: vehicles run after run: a cache by identity that outlived them would grow with every run)
+_PARTITIONS = weakref.WeakKeyDictionary()
+
+
 def _partition(vehicle: LinearVehicle, codes: tuple) -> _Partition:
-    """The partition of ``vehicle`` for the phase ``codes`` of its axles; a vehicle is
-    hashed by identity (LinearVehicle: eq=False), and immutable."""
+    """The partition of ``vehicle`` (immutable, hashed by identity: LinearVehicle has
+    eq=False) for the phase ``codes`` of its axles, built once."""
+    table = _PARTITIONS.get(vehicle)
+    if table is None:
+        table = _PARTITIONS[vehicle] = {}
+    part = table.get(codes)
+    if part is None:
+        part = table[codes] = _new_partition(vehicle, codes)
+    return part
+
+
+def _new_partition(vehicle: LinearVehicle, codes: tuple) -> _Partition:
     on = np.array(codes) == CONTACT
     F, H = (np.array(dofs, dtype=int) for dofs in vehicle.split(on))
     held, free = np.flatnonzero(on), np.flatnonzero(~on)
