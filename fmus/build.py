@@ -41,7 +41,7 @@ from pythonfmu.builder import FmuBuilder
 
 from fmus.support import CHOICE_TYPES, INPUT_TIMINGS, RATE_SUFFIX  # noqa: F401 - INPUT_TIMINGS: for the master
 from vbi_kernels.common.errors import ParameterError, check_whole
-from vbi_kernels.vehicle.presets import PRESETS, of_shape, preset
+from vbi_kernels.vehicle.presets import from_spec
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -409,29 +409,23 @@ def ensure_fmus(axles: int, out=None, modal: int = MODAL_SLOTS, *, spans: int = 
                      names=MASTER_FMUS, choices=choices)
 
 
-def ensure_vehicle_fmu(n_axles: int, n_dofs: int, out=None, *, choices: str = CHOICE_TYPES[0]) -> Path:
+def ensure_vehicle_fmu(n_axles: int, n_dofs: int, root=None, *, choices: str = CHOICE_TYPES[0]) -> Path:
     """The path of a VbiLinearVehicle for vehicles of ``n_axles`` axles and ``n_dofs`` DOFs
-    (a master sets their matrices), in ``out`` (default build/fmus/vehicle-Aaxles-Ndofs, and
-    -integer), built if needed."""
+    (a master sets their matrices), in ``root``/vehicle-Aaxles-Ndofs (and -integer; ``root``
+    default build/fmus), built if needed."""
     spec = f"{n_axles} axles, {n_dofs} dofs"
-    if out is None:
-        out = DEFAULT_OUT / (f"vehicle-{n_axles}axles-{n_dofs}dofs" + (f"-{choices}" if choices != CHOICE_TYPES[0]
-                                                                      else ""))
+    folder = f"vehicle-{n_axles}axles-{n_dofs}dofs" + (f"-{choices}" if choices != CHOICE_TYPES[0] else "")
+    out = Path(DEFAULT_OUT if root is None else root) / folder
     with build_lock():
         return build(Path(out), names=("VbiLinearVehicle",), choices=choices, vehicle=spec)["VbiLinearVehicle"]
 
 
 def _check_vehicle(spec):
     """BuildError unless ``spec`` names a vehicle VbiLinearVehicle can be built for."""
-    shape = re.fullmatch(r"\s*(\d+)\s+axles?\s*,\s*(\d+)\s+dofs?\s*", str(spec), re.I)
     try:
-        if shape:
-            of_shape(int(shape.group(1)), int(shape.group(2)))
-        else:
-            preset(spec)
+        from_spec(spec)
     except ParameterError as exc:
-        raise BuildError(f"vehicle = {spec!r}: {exc.reason} (a preset: {', '.join(PRESETS)}; "
-                         "or 'A axles, N dofs')") from None
+        raise BuildError(f"vehicle = {spec!r}: {exc.reason}") from None
 
 
 @contextlib.contextmanager

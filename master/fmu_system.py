@@ -15,7 +15,6 @@ equations: the two agree to the coupling tolerance.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 import shutil
 import sys
 from dataclasses import dataclass, field, replace
@@ -96,8 +95,7 @@ def scenario_fmus(scenario, fmu_dir=None):
     fleet = scenario.linear_fleet()
     bridge = ensure_fmus(fleet.n_axles, fmu_dir, modal_slots(scenario.n_modes), **bridge_slots(scenario))["VbiBridge"]
     shapes = sorted({(v.n_axles, v.n_dofs) for v in fleet.vehicles})
-    return bridge, {shape: ensure_vehicle_fmu(*shape, None if fmu_dir is None else Path(fmu_dir) /
-                                              "vehicle-{}axles-{}dofs".format(*shape)) for shape in shapes}
+    return bridge, {shape: ensure_vehicle_fmu(*shape, fmu_dir) for shape in shapes}
 
 
 def check_cosim_scenario(scenario, scheme, allow_unstable):
@@ -123,7 +121,6 @@ class CosimSystem:
         self.acceleration = make_accelerator(acceleration)
         self._take(scenario)
         self.stats = CouplingStats(scheme if scheme != "implicit" else f"implicit/{self.acceleration.name}")
-        N = self.fleet.n_axles
         self.n_modal = modal_slots(scenario.n_modes)
         self.slots = bridge_slots(scenario)       # the bridge FMU's span and monitor slots
         self.shapes = self._shapes(self.fleet)
@@ -147,7 +144,6 @@ class CosimSystem:
         except Exception:
             self.close()
             raise
-        self._idx = np.arange(1, N + 1)
         self._acc_key = None
         self._jacobian_names = {}
         if self.acceleration.needs_jacobian and not self._has_interface_matrices():

@@ -154,9 +154,7 @@ def _fmus(scenario, fmu_dir, profile, scratch):
     if scenario.two_dof:
         return fmus["VbiBridge"], [fmus["VbiVehicle"]] * fleet.n
     shapes = {(v.n_axles, v.n_dofs) for v in fleet.vehicles}
-    built = {shape: ensure_vehicle_fmu(*shape, None if fmu_dir is None else Path(fmu_dir) /
-                                       "vehicle-{}axles-{}dofs-integer".format(*shape), choices="integer")
-             for shape in shapes}
+    built = {shape: ensure_vehicle_fmu(*shape, fmu_dir, choices="integer") for shape in shapes}
     return fmus["VbiBridge"], [built[(v.n_axles, v.n_dofs)] for v in fleet.vehicles]
 
 

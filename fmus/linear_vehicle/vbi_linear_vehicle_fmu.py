@@ -16,7 +16,6 @@ the defaults of ``__init__`` in the shipped copy (so no ``from __future__`` impo
 """
 import functools
 import math
-import re
 
 import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -29,7 +28,7 @@ from vbi_kernels.vehicle.linear import LinearVehicle
 from vbi_kernels.vehicle.linear_impact import apply_impulses
 from vbi_kernels.vehicle.linear_phases import communication_step, force_sensitivity, initial_state
 from vbi_kernels.vehicle.phases import COMPLIANT, CONTACT, CONTACT_MODELS, FLIGHT, IMPACT, Inputs
-from vbi_kernels.vehicle.presets import PRESETS, of_shape
+from vbi_kernels.vehicle.presets import from_spec
 from vbi_kernels.vehicle.tyre import TYRE_LAWS, Tyre
 from fmus.support import (ERROR_ROW, MAX_SUBSTEPS, PLAUSIBLE_FORCE, TIMING_ROW, Choices, SlaveSupport,
                           check_choice_type, finite_inputs, problem)
@@ -42,7 +41,6 @@ FIXED, CONT, DISC = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Varia
 CONTINUOUS_INPUTS = (("u", "m", "deck surface under the axle (up), at the step start (input_timing = start) or end"),
                      ("ud", "m/s", "total rate of u_a (eq. 3)"), ("udd", "m/s2", "total acceleration of u_a (eq. 4)"),
                      ("P", "N", "impact force, upward on the axle, in mode 3"))
-SHAPE = re.compile(r"\s*(\d+)\s+axles?\s*,\s*(\d+)\s+dofs?\s*$", re.I)
 CHECKS = ((check_positive, ("g", "v0")), (check_nonnegative, ("offset",)), (check_finite, ("a0", "x0")))
 
 CONTACTS = Choices.of("vbi.Contact", "contact model", CONTACT_MODELS, (
@@ -57,16 +55,6 @@ MODES = Choices.of("vbi.Mode", "rigid contact's phase of an axle, set by the mas
 assert MODES.value("contact") == CONTACT and MODES.value("flight") == FLIGHT and MODES.value("impact") == IMPACT
 #: the sensitivities dp_c_a / d(input)_b, in the kernel's column order (4 b + k)
 SENSITIVITIES = (("du", "N/m", "u"), ("dud", "N.s/m", "ud"), ("dudd", "N.s2/m", "udd"), ("dP", "1", "P"))
-
-
-def start_vehicle(spec: str) -> LinearVehicle:
-    """The vehicle a build is made for: a preset by name, or ``"A axles, N dofs"``."""
-    shape = SHAPE.match(str(spec))
-    if shape:
-        return of_shape(int(shape.group(1)), int(shape.group(2)))
-    if spec not in PRESETS:
-        raise ValueError(f"vehicle = {spec!r}: must be one of {', '.join(PRESETS)} or 'A axles, N dofs'")
-    return PRESETS[spec]()
 
 
 def variables(vehicle: LinearVehicle) -> tuple:
@@ -149,7 +137,7 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
     def __init__(self, choices="enumeration", vehicle="half-car", **kwargs):
         super().__init__(**kwargs)
         self.choice_type = check_choice_type(choices)   # fixed by the build (fmus/build.py)
-        start = start_vehicle(vehicle)
+        start = from_spec(vehicle)
         n, na = start.n_dofs, start.n_axles
         self._t = 0.0
         self.register_table(variables(start))

@@ -8,6 +8,7 @@ marked *illustrative*: plausible round values, nothing more.  docs/vehicles.md t
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -15,7 +16,8 @@ from ..common.errors import ParameterError, check_whole
 from .linear import Axle, Body, Connection, LinearVehicle
 from .model import Vehicle
 
-__all__ = ["paper_quarter_car", "half_car", "three_axle_truck", "ice3_car", "PRESETS", "preset", "of_shape"]
+__all__ = ["paper_quarter_car", "half_car", "three_axle_truck", "ice3_car", "PRESETS", "preset", "of_shape",
+           "from_spec"]
 
 
 def paper_quarter_car(kappa=0.5, kappa0=0.25, Omega=3.0, zeta_v=0.125, span=25.0, EI=5.0e10, rhoA=1.0e4,
@@ -117,3 +119,17 @@ def of_shape(n_axles: int, n_dofs: int) -> LinearVehicle:
     K = 1.0e6 * stretch.T @ stretch
     return LinearVehicle(np.diag(masses), 1.0e-2 * K, K, tuple(range(n_bodies, n_dofs)),
                          tuple(2.0 * a for a in range(n_axles)))
+
+
+_SHAPE = re.compile(r"\s*(\d+)\s+axles?\s*,\s*(\d+)\s+dofs?\s*$", re.I)
+
+
+def from_spec(spec: str) -> LinearVehicle:
+    """A preset by name, or ``"A axles, N dofs"`` (``of_shape``): what a VbiLinearVehicle
+    build is made for; ParameterError("vehicle", spec, ...) otherwise."""
+    shape = _SHAPE.match(str(spec))
+    if shape:
+        return of_shape(int(shape.group(1)), int(shape.group(2)))
+    if spec not in PRESETS:
+        raise ParameterError("vehicle", spec, f"must be one of {', '.join(PRESETS)} or 'A axles, N dofs'")
+    return PRESETS[spec]()
