@@ -353,7 +353,7 @@ def guard(fmu: Path, readme: Path) -> None:
 def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, spans: int = SPAN_SLOTS,
           monitors: int = MONITOR_SLOTS, modal: int = STANDALONE_MODAL, points: int = STANDALONE_POINTS, names=None,
           kernels: Path = KERNELS, resources=(), choices: str = CHOICE_TYPES[0],
-          vehicle: str = DEFAULT_LINEAR_VEHICLE) -> dict:
+          vehicle: str = DEFAULT_LINEAR_VEHICLE, fleet: int = 1) -> dict:
     """Build the FMUs into ``out``; returns {model identifier: path}.
 
     ``axles``, ``spans``, ``monitors``, ``modal`` and ``points`` fix the bridge's number of
@@ -364,13 +364,14 @@ def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, spans: int = 
     ``choices``: the choices (contact, end conditions, ...) as FMI Enumerations, the standard's,
     or as Integers 1 .. n for hosts that ignore Enumerations (libcosim, ecos; CHOICE_TYPES).
     ``vehicle``: what VbiLinearVehicle is built for (its number of axles and DOFs, and its
-    start values): a preset name (vbi_kernels.vehicle.presets) or ``"A axles, N dofs"``.
+    start values): a preset name (vbi_kernels.vehicle.presets) or ``"A axles, N dofs"``;
+    ``fleet``: how many identical copies of it one instance carries (a convoy's FMU).
     ``names`` limits the build to some model identifiers (default: all of ``FMUS``).
     An FMU file is always named ``<model identifier>.fmu``: build different axle counts
     into different folders.
     """
     for field, value, low in (("axles", axles, 1), ("spans", spans, 1), ("monitors", monitors, 0),
-                              ("modal", modal, 0), ("points", points, 0)):
+                              ("modal", modal, 0), ("points", points, 0), ("fleet", fleet, 1)):
         try:
             check_whole(field, value, low)
         except ParameterError as exc:
@@ -383,7 +384,8 @@ def build(out=DEFAULT_OUT, axles: int = 1, force: bool = False, *, spans: int = 
         raise BuildError(f"unknown FMU(s) {unknown}: choose from {list(FMUS)}")
     newargs = {"VbiBridge": {"axles": axles, "spans": spans, "monitors": monitors, "modal": modal, "points": points,
                              "choices": choices},
-               "VbiVehicle": {"choices": choices}, "VbiLinearVehicle": {"choices": choices, "vehicle": vehicle}}
+               "VbiVehicle": {"choices": choices}, "VbiLinearVehicle": {"choices": choices, "vehicle": vehicle,
+                                                                            **({"fleet": fleet} if fleet != 1 else {})}}
     if "VbiLinearVehicle" in names:
         _check_vehicle(vehicle)
     out = Path(out)
@@ -409,15 +411,18 @@ def ensure_fmus(axles: int, out=None, modal: int = MODAL_SLOTS, *, spans: int = 
                      names=MASTER_FMUS, choices=choices)
 
 
-def ensure_vehicle_fmu(n_axles: int, n_dofs: int, root=None, *, choices: str = CHOICE_TYPES[0]) -> Path:
-    """The path of a VbiLinearVehicle for vehicles of ``n_axles`` axles and ``n_dofs`` DOFs
-    (a master sets their matrices), in ``root``/vehicle-Aaxles-Ndofs (and -integer; ``root``
-    default build/fmus), built if needed."""
+def ensure_vehicle_fmu(n_axles: int, n_dofs: int, root=None, *, choices: str = CHOICE_TYPES[0],
+                       fleet: int = 1) -> Path:
+    """The path of a VbiLinearVehicle for ``fleet`` identical vehicles of ``n_axles`` axles and
+    ``n_dofs`` DOFs (a master sets their matrices), in ``root``/vehicle-Aaxles-Ndofs (and
+    -xK for a fleet, -integer; ``root`` default build/fmus), built if needed."""
     spec = f"{n_axles} axles, {n_dofs} dofs"
-    folder = f"vehicle-{n_axles}axles-{n_dofs}dofs" + (f"-{choices}" if choices != CHOICE_TYPES[0] else "")
+    folder = (f"vehicle-{n_axles}axles-{n_dofs}dofs" + (f"-x{fleet}" if fleet != 1 else "")
+              + (f"-{choices}" if choices != CHOICE_TYPES[0] else ""))
     out = Path(DEFAULT_OUT if root is None else root) / folder
     with build_lock():
-        return build(Path(out), names=("VbiLinearVehicle",), choices=choices, vehicle=spec)["VbiLinearVehicle"]
+        return build(Path(out), names=("VbiLinearVehicle",), choices=choices, vehicle=spec,
+                     fleet=fleet)["VbiLinearVehicle"]
 
 
 def _check_vehicle(spec):
@@ -472,6 +477,9 @@ def main(argv=None, ssp_writer=None) -> int:
                         help="what VbiLinearVehicle is built for (its axles, DOFs and start values): a preset "
                              f"(default {DEFAULT_LINEAR_VEHICLE}; paper-quarter-car, half-car, three-axle-truck, "
                              "ice3-car) or 'A axles, N dofs'")
+    parser.add_argument("--fleet", type=int, default=1,
+                        help="identical vehicles one VbiLinearVehicle instance carries (default 1; a convoy's "
+                             "FMU: axles and DOFs numbered vehicle by vehicle)")
     parser.add_argument("--only", choices=sorted(FMUS), action="append", help="build only this FMU (repeatable)")
     parser.add_argument("--force", action="store_true", help="rebuild even if unchanged")
     parser.add_argument("--ssp", action="store_true",
@@ -483,7 +491,7 @@ def main(argv=None, ssp_writer=None) -> int:
     try:
         paths = build(args.out, args.axles, args.force, spans=args.spans, monitors=args.monitors, modal=args.modal,
                       points=args.points, names=args.only, resources=args.resource, choices=args.choices,
-                      vehicle=args.vehicle)
+                      vehicle=args.vehicle, fleet=args.fleet)
     except BuildError as exc:
         print(f"build_fmus: error: {exc}", file=sys.stderr)
         return 1

@@ -31,10 +31,12 @@ __all__ = ["SlaveSupport", "parse_floats", "finite_inputs", "finite_outputs", "p
 # holds the log list; ``vars`` holds getters closed over ``self``)
 INFRA_ATTRS = frozenset({"vars", "log_queue", "instance_name", "resources", "visible", "guid", "author",
                          "license", "version", "copyright", "modelName", "description",
-                         "default_experiment", "_annotations", "choice_type"})
+                         "default_experiment", "_annotations", "choice_type", "_buffered", "_lazy_sets",
+                         "_plain_inputs"})
 # attributes outside the FMU state: messages held for the step just taken (a setFMUstate
 # drops them: that step was a trial) and the kinds already logged (once per instance)
 TRANSIENT_ATTRS = frozenset({"_held", "_warned"})
+_NOT_STATE = INFRA_ATTRS | TRANSIENT_ATTRS
 _IMMUTABLE = (int, float, complex, str, bytes, bool, type(None), frozenset, tuple)
 _IMMUTABLE_TYPES = frozenset(_IMMUTABLE)
 TIME_RTOL = 1e-9  # a step must start where the last one ended, to this fraction of the step (or 4 ulps)
@@ -171,10 +173,10 @@ def parse_floats(field: str, text) -> tuple:
 
 def finite_inputs(slave, names) -> tuple:
     """The inputs ``names`` of ``slave`` as floats; ValueError naming the first that is not finite."""
-    values = tuple(float(getattr(slave, name)) for name in names)
-    for name, value in zip(names, values):
-        if not math.isfinite(value):
-            raise ValueError(f"input '{name}' = {value!r}: must be finite")
+    values = tuple(map(float, map(slave.__dict__.__getitem__, names)))
+    if not all(map(math.isfinite, values)):
+        name, value = next((n, v) for n, v in zip(names, values) if not math.isfinite(v))
+        raise ValueError(f"input '{name}' = {value!r}: must be finite")
     return values
 
 
@@ -223,6 +225,41 @@ class SlaveSupport:
                                                  description=text, **extra)
             self.annotate(name, unit, *(bounds[0] if bounds else ()), choices=choices)
             (self.register_parameter if causality == Fmi2Causality.parameter else self.register_variable)(var)
+            if causality in (Fmi2Causality.input, Fmi2Causality.local) and (kind in (Real, Integer) or choices):
+                # plain attributes: set_real/set_integer store a whole call's values at once
+                plain = self.__dict__.setdefault("_plain_inputs", {Real: {}, Integer: {}})
+                plain[Integer if choices else kind][var.value_reference] = name
+
+    def register_outputs_in(self, entries):
+        """Real outputs kept in ``self._out``, a flat float array the slave writes: entries
+        (name, index into it, group, unit, description).  ``group`` None, or a lazy group:
+        the slave's ``compute_group(group)`` fills its entries when one is first read while
+        ``self._due`` (a frozenset the slave sets after each step) names it.  An
+        fmi2GetReal of such outputs alone is one fancy index into the array."""
+        buffered = self.__dict__.setdefault("_buffered", {})
+        lazy = self.__dict__.setdefault("_lazy_sets", {})
+        for name, i, group, unit, text in entries:
+            getter = (lambda i=i: float(self._out[i])) if group is None else (lambda i=i, g=group: self._read_lazy(i, g))
+            var = Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                       initial=Fmi2Initial.calculated, description=text, getter=getter)
+            self.register_variable(var)
+            self.annotate(name, unit)
+            buffered[var.value_reference] = i
+            if group is not None:
+                lazy.setdefault(group, set()).add(i)
+
+    def _read_lazy(self, i, group):
+        if group in self._due:
+            self._compute_due(group)
+        return float(self._out[i])
+
+    def _compute_due(self, group):
+        self._due = self._due - {group}
+        try:   # a getter must not raise (pythonfmu: fmi2Fatal): a failure stops the FMU instead
+            self.compute_group(group)
+        except Exception as exc:   # noqa: BLE001
+            self._out[sorted(self._lazy_sets.get(group, ()))] = np.nan
+            self._fail(f"outputs after the step ({group}): {type(exc).__name__}: {exc}")
 
     def annotate(self, name, unit=None, low=None, high=None, choices=None):
         """What pythonfmu 0.7.0 does not write of variable ``name``: its unit, its min and
@@ -241,6 +278,14 @@ class SlaveSupport:
         except ValueError as exc:
             problems.append(str(exc))
             return None
+
+    def choice_inputs(self, names) -> list:
+        """``choice_input`` of each of ``names`` (one Enumeration), checked at once."""
+        values = list(map(self.__dict__.__getitem__, names))
+        top = len(self._annotations[names[0]][3].names) if names else 0
+        if all(type(v) is int and 1 <= v <= top for v in values):
+            return values
+        return [self.choice_input(name) for name in names]     # names the first bad one
 
     def choice_input(self, name) -> int:
         """The value of Enumeration input ``name`` (an Integer 1 .. n); ValueError naming it
@@ -339,15 +384,26 @@ class SlaveSupport:
                 self.log(message, Fmi2Status.warning)
 
     # -- rollback ------------------------------------------------------------------------
+    # The state is the instance's __dict__ but the infrastructure: plain values are shared
+    # (immutable), arrays and other mutable values copied, SHARED_STATE shared.  Variables
+    # are plain attributes (no properties), so a dict update restores them.
     def _get_fmu_state(self):
-        return {k: (v if k in self.SHARED_STATE else _copy(v))
-                for k, v in self.__dict__.items() if k not in INFRA_ATTRS and k not in TRANSIENT_ATTRS}
+        state = {k: v for k, v in self.__dict__.items() if k not in _NOT_STATE}
+        shared = self.SHARED_STATE
+        for k, v in state.items():
+            if type(v) not in _IMMUTABLE_TYPES and k not in shared:
+                state[k] = _copy(v)
+        return state
 
     def _set_fmu_state(self, state):
-        for k in [k for k in self.__dict__ if k not in INFRA_ATTRS | TRANSIENT_ATTRS and k not in state]:
-            delattr(self, k)
+        d = self.__dict__
+        for k in [k for k in d if k not in _NOT_STATE and k not in state]:
+            del d[k]
+        d.update(state)
+        shared = self.SHARED_STATE
         for k, v in state.items():
-            setattr(self, k, v if k in self.SHARED_STATE else _copy(v))
+            if type(v) not in _IMMUTABLE_TYPES and k not in shared:
+                d[k] = _copy(v)
         self._held = []
 
     @staticmethod
@@ -386,6 +442,19 @@ class SlaveSupport:
 
     def get_real(self, vrs):
         self._preview()
+        buffered = self.__dict__.get("_buffered")
+        if buffered:
+            try:
+                at = [buffered[vr] for vr in vrs]
+            except KeyError:        # other variables among them: pythonfmu's, one by one
+                pass
+            else:
+                due = self.__dict__.get("_due")
+                if due:
+                    for group in tuple(due):
+                        if not self._lazy_sets.get(group, frozenset()).isdisjoint(at):
+                            self._compute_due(group)
+                return self._out[at].tolist()
         return super().get_real(vrs)
 
     def get_integer(self, vrs):
@@ -398,11 +467,26 @@ class SlaveSupport:
 
     def set_real(self, vrs, values):
         self._changed()
-        return super().set_real(vrs, values)
+        if not self._set_plain(Real, vrs, values):
+            super().set_real(vrs, values)
 
     def set_integer(self, vrs, values):
         self._changed()
-        return super().set_integer(vrs, values)
+        if not self._set_plain(Integer, vrs, values):
+            super().set_integer(vrs, values)
+
+    def _set_plain(self, kind, vrs, values) -> bool:
+        """Store the values of plain input attributes (register_table) at once; False, and
+        nothing stored, if any of ``vrs`` is another variable (pythonfmu then sets them)."""
+        plain = self.__dict__.get("_plain_inputs")
+        if not plain:
+            return False
+        try:
+            names = [plain[kind][vr] for vr in vrs]
+        except KeyError:
+            return False
+        self.__dict__.update(zip(names, values))
+        return True
 
     def set_string(self, vrs, values):
         self._changed()

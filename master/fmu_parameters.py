@@ -72,17 +72,23 @@ def vehicle_parameters(scenario, vehicle, timing: str = "end") -> dict:
     return {**p, **_common(scenario, timing)}
 
 
-def linear_vehicle_parameters(scenario, vehicle, timing: str = "end") -> dict:
+def linear_vehicle_parameters(scenario, vehicles, timing: str = "end") -> dict:
     """The VbiLinearVehicle FMU's parameters for a LinearVehicle of a Scenario (a build for
-    its number of axles and DOFs, ``fmus.build.ensure_vehicle_fmu``): its matrices, the
+    its number of axles and DOFs, ``fmus.build.ensure_vehicle_fmu``), or for a sequence of
+    identical ones (a fleet build of that count: each one's ``offset_k``): the matrices, the
     translation, the axles' DOFs (counted from 1) and positions; Enumerations by item name."""
+    fleet = (vehicles,) if not isinstance(vehicles, (tuple, list)) else tuple(vehicles)
+    vehicle = fleet[0]
     n = vehicle.n_dofs
     p = {f"{name}_{i + 1}_{j + 1}": float(getattr(vehicle, name)[i, j]) for name in "MCK"
          for i in range(n) for j in range(n)}
     p.update({f"translation_{i + 1}": float(r) for i, r in enumerate(vehicle.translation)})
     p.update({f"axle_dof_{a + 1}": int(d) + 1 for a, d in enumerate(vehicle.axle_dofs)})
     p.update({f"axle_x_{a + 1}": float(x) for a, x in enumerate(vehicle.axle_x)})
-    p["offset"] = float(vehicle.offset)
+    if len(fleet) == 1:
+        p["offset"] = float(vehicle.offset)
+    else:
+        p.update({f"offset_{k}": float(v.offset) for k, v in enumerate(fleet, start=1)})
     return {**p, **_common(scenario, timing)}
 
 

@@ -35,10 +35,20 @@ from .fmu_parameters import bridge_parameters, bridge_slots, linear_vehicle_para
 from .impact import plastic_on_deck
 from .solver import SolverError, solve
 
-__all__ = ["CosimSystem", "CosimState", "CouplingError", "CouplingStats", "SCHEMES", "modal_slots", "solve_cosim",
-           "check_cosim_scenario", "scenario_fmus"]
+__all__ = ["CosimSystem", "CosimState", "CouplingError", "CouplingStats", "SCHEMES", "VEHICLE_FMUS",
+           "DEFAULT_VEHICLE_FMUS", "VehicleUnit", "modal_slots", "solve_cosim", "check_cosim_scenario", "scenario_fmus", "vehicle_units"]
 
 SCHEMES = ("implicit", "gauss-seidel", "jacobi")
+#: How the vehicles map to FMU instances: "fleet", one VbiLinearVehicle for the vehicles
+#: with equal matrices (a convoy, a train of equal cars: a fleet build of that count, at
+#: most FLEET_DOFS DOFs an instance), or "each", one per vehicle.  The numbers are the
+#: same (the copies share no spring).
+VEHICLE_FMUS = ("fleet", "each")
+DEFAULT_VEHICLE_FMUS = "fleet"
+# A fleet FMU steps its vehicles as one LinearVehicle of dense block-diagonal matrices:
+# beyond this many DOFs the dense algebra costs more than the instances it saves
+# (measured: a step of 40 quarter cars, 80 DOFs, as fast as one of one; 320 DOFs 8x slower).
+FLEET_DOFS = 64
 EPS_STEP = 1e-9          # an instant is a macro step of this fraction: its O(EPS_STEP) difference
                          # from the monolithic solver's limit of a vanishing step stays below 1e-10
 BLOW_UP = 1e3            # contact forces beyond this many axle loads: the coupling diverged
@@ -62,7 +72,7 @@ class CosimState(State):
     w: np.ndarray = None
     M: np.ndarray = None
     F_rate: np.ndarray = None   # dF/dt over the last step (N/s): the predictor of the next
-    clocks: tuple = ()          # time of each vehicle FMU: one off the bridge is not stepped
+    clocks: tuple = ()          # time of each vehicle FMU: one with no vehicle on the bridge is not stepped
     udd: np.ndarray = None      # deck acceleration under each axle (eq. 4), m/s^2
 
 
@@ -88,14 +98,56 @@ def modal_slots(n_modes: int) -> int:
     return max(MODAL_SLOTS, n_modes)
 
 
-def scenario_fmus(scenario, fmu_dir=None):
+@dataclass(frozen=True)
+class VehicleUnit:
+    """One vehicle FMU instance and the fleet's vehicles it carries, in fleet order (equal
+    matrices: one fleet build), with the names of what a pass sets and reads on it."""
+
+    vehicles: tuple         # the fleet's indices of its vehicles
+    axles: np.ndarray       # the fleet's axle of each of its axles (its axle a is axles[a - 1])
+    shape: tuple            # (axles, DOFs) of one vehicle
+    inputs: tuple           # u_a.., ud_a.., udd_a.., P_a.., J_a..
+    modes: tuple            # mode_a
+    force: tuple            # p_c_a
+    q: tuple                # q_i.., qd_i.., qdd_i..
+
+    @property
+    def build(self) -> tuple:
+        """(axles, DOFs, vehicles): the VbiLinearVehicle build it needs."""
+        return (*self.shape, len(self.vehicles))
+
+
+def vehicle_units(fleet, vehicle_fmus: str = DEFAULT_VEHICLE_FMUS) -> tuple:
+    """The vehicle FMU instances of a LinearFleet (VehicleUnit), by ``vehicle_fmus`` (VEHICLE_FMUS)."""
+    if vehicle_fmus not in VEHICLE_FMUS:
+        raise ParameterError("vehicle_fmus", vehicle_fmus, f"must be one of {', '.join(VEHICLE_FMUS)}")
+    groups = {}
+    for j, kind in enumerate(fleet.kind):
+        groups.setdefault(kind if vehicle_fmus == "fleet" else j, []).append(j)
+    chunks = []
+    for members in groups.values():
+        size = max(1, FLEET_DOFS // fleet.vehicles[members[0]].n_dofs)
+        chunks += [members[i:i + size] for i in range(0, len(members), size)]
+    units = []
+    for members in chunks:
+        v = fleet.vehicles[members[0]]
+        axles = np.concatenate([np.arange(fleet.n_axles)[fleet.axles[j]] for j in members])
+        slots, dofs = range(1, len(axles) + 1), range(1, v.n_dofs * len(members) + 1)
+        units.append(VehicleUnit(tuple(members), axles, (v.n_axles, v.n_dofs),
+                                 tuple(f"{q}_{a}" for q in ("u", "ud", "udd", "P", "J") for a in slots),
+                                 tuple(f"mode_{a}" for a in slots), tuple(f"p_c_{a}" for a in slots),
+                                 tuple(f"{q}_{i}" for q in ("q", "qd", "qdd") for i in dofs)))
+    return tuple(units)
+
+
+def scenario_fmus(scenario, fmu_dir=None, vehicle_fmus: str = DEFAULT_VEHICLE_FMUS):
     """The FMUs a co-simulation of ``scenario`` couples, built if needed (into ``fmu_dir``,
-    default the checkout's build folder): (the bridge FMU's path, {(axles, DOFs): the
-    VbiLinearVehicle build for vehicles of that shape})."""
-    fleet = scenario.linear_fleet()
-    bridge = ensure_fmus(fleet.n_axles, fmu_dir, modal_slots(scenario.n_modes), **bridge_slots(scenario))["VbiBridge"]
-    shapes = sorted({(v.n_axles, v.n_dofs) for v in fleet.vehicles})
-    return bridge, {shape: ensure_vehicle_fmu(*shape, fmu_dir) for shape in shapes}
+    default the checkout's build folder): (the bridge FMU's path, {(axles, DOFs, vehicles):
+    the VbiLinearVehicle build for that many vehicles of that shape}); ``vehicle_fmus``: VEHICLE_FMUS."""
+    bridge = ensure_fmus(scenario.linear_fleet().n_axles, fmu_dir, modal_slots(scenario.n_modes),
+                         **bridge_slots(scenario))["VbiBridge"]
+    builds = sorted({unit.build for unit in vehicle_units(scenario.linear_fleet(), vehicle_fmus)})
+    return bridge, {(a, n, k): ensure_vehicle_fmu(a, n, fmu_dir, fleet=k) for a, n, k in builds}
 
 
 def check_cosim_scenario(scenario, scheme, allow_unstable):
@@ -110,34 +162,36 @@ class CosimSystem:
     contract alone (docs/interface.md): no model of the bridge is built in this process."""
 
     def __init__(self, scenario, *, scheme="implicit", acceleration=DEFAULT_ACCELERATION, tol=1e-10, max_iter=50,
-                 allow_unstable=False, fmu_dir=None):
+                 allow_unstable=False, fmu_dir=None, vehicle_fmus=DEFAULT_VEHICLE_FMUS):
         if scheme not in SCHEMES:
             raise ParameterError("scheme", scheme, f"must be one of {', '.join(SCHEMES)}")
         if not (tol > 0 and np.isfinite(tol)):
             raise ParameterError("coupling_tol", tol, "must be a positive number")
         check_cosim_scenario(scenario, scheme, allow_unstable)
+        vehicle_units(scenario.linear_fleet(), vehicle_fmus)      # checks the choice
         self.scenario, self.scheme, self.tol, self.max_iter = scenario, scheme, tol, max_iter
+        self.vehicle_fmus = vehicle_fmus
         self.allow_unstable = allow_unstable      # for reconfigure
         self.acceleration = make_accelerator(acceleration)
         self._take(scenario)
         self.stats = CouplingStats(scheme if scheme != "implicit" else f"implicit/{self.acceleration.name}")
         self.n_modal = modal_slots(scenario.n_modes)
         self.slots = bridge_slots(scenario)       # the bridge FMU's span and monitor slots
-        self.shapes = self._shapes(self.fleet)
-        bridge, vehicles = scenario_fmus(scenario, fmu_dir)
+        bridge, vehicles = scenario_fmus(scenario, fmu_dir, vehicle_fmus)
         self._dirs = [extract(str(bridge))]
         unpacked = {}
-        for shape, path in vehicles.items():
-            unpacked[shape] = extract(str(path))
-            self._dirs.append(unpacked[shape])
+        for build, path in vehicles.items():
+            unpacked[build] = extract(str(path))
+            self._dirs.append(unpacked[build])
         self._fmus = []
         self.fmu_warnings = []      # "instance: message", gathered when the FMUs are freed
         try:
             self._bridge_fmu = Instance(str(bridge), self._dirs[0], "bridge")
             self._fmus.append(self._bridge_fmu)
             self._vehicle_fmus = []
-            for j, shape in enumerate(self.shapes):
-                inst = Instance(str(vehicles[shape]), unpacked[shape], f"vehicle{j}")
+            for u, unit in enumerate(self.units):
+                inst = Instance(str(vehicles[unit.build]), unpacked[unit.build],
+                                f"vehicle{unit.vehicles[0]}" if len(unit.vehicles) == 1 else f"fleet{u}")
                 self._fmus.append(inst)
                 self._vehicle_fmus.append(inst)
             self._initialize(scenario)
@@ -151,11 +205,6 @@ class CosimSystem:
             self.stats.scheme = f"implicit/{self.acceleration.name}"
 
     # -- set-up ------------------------------------------------------------------------
-    @staticmethod
-    def _shapes(fleet) -> tuple:
-        """(axles, DOFs) of each vehicle: the VbiLinearVehicle build it needs."""
-        return tuple((v.n_axles, v.n_dofs) for v in fleet.vehicles)
-
     def _take(self, scenario):
         """What the master itself knows of a scenario: the documented parameters it sets
         (vehicles, speed law, contact model, time grid), no model of the bridge."""
@@ -174,12 +223,9 @@ class CosimSystem:
         slots = range(1, fleet.n_axles + 1)
         self._bridge_in = tuple(f"{q}_{i}" for q in ("x", "v", "a", "F", "J") for i in slots)
         self._deck_out = tuple(f"{q}_{i}" for q in ("u", "ud", "udd") for i in slots)
-        own = [range(1, v.n_axles + 1) for v in fleet.vehicles]
-        self._vehicle_in = [tuple(f"{q}_{a}" for q in ("u", "ud", "udd", "P", "J") for a in axles) for axles in own]
-        self._vehicle_modes = [tuple(f"mode_{a}" for a in axles) for axles in own]
-        self._vehicle_force = [tuple(f"p_c_{a}" for a in axles) for axles in own]
-        self._q_names = [tuple(f"{name}_{i}" for name in ("q", "qd", "qdd") for i in range(1, v.n_dofs + 1))
-                         for v in fleet.vehicles]
+        self.units = vehicle_units(fleet, self.vehicle_fmus)
+        # vehicle j is copy k of unit u: its FMU axles from k A
+        self._unit_of = {j: (u, k) for u, unit in enumerate(self.units) for k, j in enumerate(unit.vehicles)}
         self.tyre = scenario.tyre if scenario.contact == "compliant" else None
         self.h_macro = scenario.crossing_time / scenario.steps
 
@@ -189,8 +235,8 @@ class CosimSystem:
         t0 = min(self.speed.time_at(0.0, o) for o in self.fleet.offset)
         N = self.fleet.n_axles
         self._bridge_fmu.set(bridge_parameters(scenario))
-        for j, inst in enumerate(self._vehicle_fmus):
-            inst.set(linear_vehicle_parameters(scenario, self.fleet.vehicles[j]))
+        for unit, inst in zip(self.units, self._vehicle_fmus):
+            inst.set(linear_vehicle_parameters(scenario, [self.fleet.vehicles[j] for j in unit.vehicles]))
         for inst in self._fmus:
             inst.fmu.setupExperiment(startTime=t0)
         x, v, a = self.speed.position(t0, self.fleet.offset), self.speed.speed(t0), self.speed.acceleration(t0)
@@ -201,8 +247,8 @@ class CosimSystem:
             self._read_bridge_layout()
         # vehicles wait on a flat approach at the level of the deck's entry, in static
         # equilibrium, as the monolithic solver puts them on
-        for j, inst in enumerate(self._vehicle_fmus):
-            problems += self._exit_initialisation(inst, self._road_inputs(j))
+        for u, inst in enumerate(self._vehicle_fmus):
+            problems += self._exit_initialisation(inst, self._road_inputs(u))
         if problems:
             raise ParameterError("fmu parameters", problems, "rejected by the FMUs")
 
@@ -260,7 +306,7 @@ class CosimSystem:
         acceleration, tolerance) are kept and the statistics start again.  Unlike a new
         CosimSystem this instantiates nothing, so it leaks nothing (docs/pitfalls.md).
         ``scenario`` must have vehicles of the same numbers of axles and DOFs as this
-        system's FMUs were built for, and at most ``n_modal`` modes, spans and monitors
+        system's FMUs were built for (and as many alike in a fleet FMU), and at most ``n_modal`` modes, spans and monitors
         (``slots``)."""
         if not self._fmus:
             raise RuntimeError("reconfigure: this CosimSystem is closed")
@@ -268,12 +314,16 @@ class CosimSystem:
         if n_new != n_old:
             raise ParameterError("vehicles", n_new, f"reconfigure needs the same number of vehicles as the "
                                  f"system's FMUs ({n_old}); build a new CosimSystem")
-        shapes = self._shapes(scenario.linear_fleet())
-        if shapes != self.shapes:
-            j = next(j for j, (a, b) in enumerate(zip(shapes, self.shapes)) if a != b)
-            raise ParameterError(f"vehicles[{j}]", "{} axles, {} DOFs".format(*shapes[j]),
-                                 "reconfigure needs vehicles of the numbers of axles and DOFs the system's FMUs "
-                                 "were built for ({} axles, {} DOFs); build a new CosimSystem".format(*self.shapes[j]))
+        fleet = scenario.linear_fleet()
+        for j, (new, old) in enumerate(zip(fleet.vehicles, self.fleet.vehicles)):
+            if (new.n_axles, new.n_dofs) != (old.n_axles, old.n_dofs):
+                raise ParameterError(f"vehicles[{j}]", f"{new.n_axles} axles, {new.n_dofs} DOFs",
+                                     "reconfigure needs vehicles of the numbers of axles and DOFs the system's FMUs "
+                                     f"were built for ({old.n_axles} axles, {old.n_dofs} DOFs); build a new CosimSystem")
+        if [unit.vehicles for unit in vehicle_units(fleet, self.vehicle_fmus)] != [u.vehicles for u in self.units]:
+            raise ParameterError("vehicles", f"{len(set(fleet.kind))} kinds", "reconfigure: the vehicles are not "
+                                 "alike as those the system's fleet FMUs carry (equal matrices in one FMU); build a "
+                                 "new CosimSystem, or use vehicle_fmus = 'each'")
         if scenario.n_modes > self.n_modal:
             raise ParameterError("n_modes", scenario.n_modes, f"reconfigure: the bridge FMU has {self.n_modal} "
                                  "modal outputs; build a new CosimSystem")
@@ -332,8 +382,8 @@ class CosimSystem:
 
     @property
     def fmus(self) -> tuple:
-        """The FMU instances (fmpy FMU2Slave), the bridge first, then one per vehicle; empty
-        once closed."""
+        """The FMU instances (fmpy FMU2Slave), the bridge first, then the vehicle FMUs
+        (``units``); empty once closed."""
         return tuple(inst.fmu for inst in self._fmus)
 
     def __enter__(self):
@@ -394,7 +444,7 @@ class CosimSystem:
         out = self._bridge_outputs()
         return CosimState(t0, out["q"], out["qd"], np.zeros_like(out["q"]), zN, zN, zN, zB, zB, zB, zN, zN, zN,
                           np.full(N, AHEAD), (None,) * N, snapshots=tuple(inst.snapshot() for inst in self._fmus),
-                          clocks=(t0,) * self.fleet.n, udd=zN, **{k: v for k, v in out.items() if k not in ("q", "qd")})
+                          clocks=(t0,) * len(self.units), udd=zN, **{k: v for k, v in out.items() if k not in ("q", "qd")})
 
     def enter_and_leave(self, state, tol):
         """Axles reaching the bridge come onto the deck, those past it onto the road; an
@@ -415,9 +465,9 @@ class CosimSystem:
                 F[self.fleet.axles[j]] = 0.0
         return self.instant(replace(state, mode=mode, F=F))
 
-    def _road_inputs(self, j) -> dict:
-        """Vehicle j's inputs on the flat road at the deck's entry level, every axle on it."""
-        axles = range(1, self.fleet.vehicles[j].n_axles + 1)
+    def _road_inputs(self, u) -> dict:
+        """Vehicle FMU u's inputs on the flat road at the deck's entry level, every axle on it."""
+        axles = range(1, len(self.units[u].axles) + 1)
         return {f"{name}_{a}": value for a in axles
                 for name, value in (("u", getattr(self, "u_approach", 0.0)), ("ud", 0.0), ("udd", 0.0), ("P", 0.0),
                                     ("mode", 1))}
@@ -479,10 +529,12 @@ class CosimSystem:
         kinematics = np.concatenate([x0, np.full(N, v0), np.full(N, a0)])
         # vehicles wholly off the bridge do not act on it: not stepped (one ahead rests on a
         # flat road, so a late catch-up step is exact; one gone is left behind)
+        moving_now = moving(self.fleet.axles, mode)
         return _MacroStep(state=state, t0=t0, h=h, on=on, road=on_road(self.fleet.axles, mode),
-                          stepped=tuple(moving(self.fleet.axles, mode)),
+                          moving=tuple(moving_now),
+                          stepped=tuple(sorted({self._unit_of[int(j)][0] for j in moving_now})),
                           unknown=np.flatnonzero((mode == CONTACT) | (mode == TYRE)),
-                          kinematics=kinematics, fmu_mode=[FMU_MODE[int(m)] for m in mode],
+                          kinematics=kinematics, fmu_mode=np.array([FMU_MODE[int(m)] for m in mode]),
                           impulses=np.zeros(self.fleet.n_axles) if impulses is None else np.asarray(impulses,
                                                                                                      dtype=float))
 
@@ -504,12 +556,12 @@ class CosimSystem:
         if rollback:
             self.stats.rollbacks += 1
         self._bridge_fmu.restore(state.snapshots[0])
-        for j in step.stepped:
-            self._vehicle_fmus[j].restore(state.snapshots[1 + j])
-            clock = state.clocks[j]
+        for u in step.stepped:
+            self._vehicle_fmus[u].restore(state.snapshots[1 + u])
+            clock = state.clocks[u]
             if clock < t0 - 1e-12 * max(1.0, t0):       # catch up on the flat approach
-                self._vehicle_fmus[j].set(self._road_inputs(j))
-                self._vehicle_fmus[j].step(clock, t0 - clock)
+                self._vehicle_fmus[u].set(self._road_inputs(u))
+                self._vehicle_fmus[u].step(clock, t0 - clock)
 
     def _pass(self, step, F, rollback: bool = False):
         """One pass from the checkpoint: the bridge with the forces F, then the vehicles with
@@ -529,12 +581,13 @@ class CosimSystem:
             seen[0, ~on] = self.u_approach
         pc = np.zeros(N)
         P = np.where(state.mode == IMPACT, F, 0.0)
-        for j in step.stepped:
-            vehicle, ax = self._vehicle_fmus[j], self.fleet.axles[j]
-            vehicle.set_reals(self._vehicle_in[j], np.concatenate([seen[0, ax], seen[1, ax], seen[2, ax], P[ax], J[ax]]))
-            vehicle.set_integers(self._vehicle_modes[j], step.fmu_mode[ax])
+        for u in step.stepped:
+            vehicle, unit = self._vehicle_fmus[u], self.units[u]
+            ax = unit.axles
+            vehicle.set_reals(unit.inputs, np.concatenate([seen[0, ax], seen[1, ax], seen[2, ax], P[ax], J[ax]]))
+            vehicle.set_integers(unit.modes, step.fmu_mode[ax])
             vehicle.step(step.t0, step.h)
-            pc[ax] = vehicle.get_reals(self._vehicle_force[j])
+            pc[ax] = vehicle.get_reals(unit.force)
         return deck, pc
 
     def _residual(self, step, F, pc) -> float:
@@ -555,14 +608,15 @@ class CosimSystem:
     def _has_interface_matrices(self) -> bool:
         """Whether the FMUs output the interface matrices (docs/interface.md) Newton needs."""
         bridge = "du_dF_1_1" in self._bridge_fmu.vr
-        return bridge and all(f"dp_c_du_{a}_{a}" in inst.vr for inst, v in zip(self._vehicle_fmus, self.fleet.vehicles)
-                              for a in range(1, v.n_axles + 1))
+        return bridge and all(f"dp_c_du_{a}_{a}" in inst.vr for inst, unit in zip(self._vehicle_fmus, self.units)
+                              for a in range(1, len(unit.axles) + 1))
 
     def _interface_jacobian(self, step) -> np.ndarray:
         """d(p_c - F)/dF over the unknown axles X after a pass (docs/interface.md, The
         interface matrices): sum_k S_k C_k - I, C_k the bridge's d(u, u', u'')_b / dF_l for
         the axles b on the deck, S_k each vehicle's dp_c_a / d(u, u', u'')_b over its own
-        axles on the deck (its bodies couple them); exact where the step is affine in F."""
+        axles on the deck (its bodies couple them; copies in a fleet FMU are not coupled);
+        exact where the step is affine in F."""
         X, deck = step.unknown, np.flatnonzero(step.on)
         key = (tuple(X), tuple(deck))
         names = self._jacobian_names.get(key)
@@ -570,18 +624,20 @@ class CosimSystem:
             bridge = tuple(f"{q}_dF_{b + 1}_{l + 1}" for q in ("du", "dud", "dudd") for b in deck for l in X)
             rows = {}
             for j in sorted(set(self.vehicle_of[X])):
-                first = self.fleet.axles[j].start
+                u, k = self._unit_of[int(j)]
+                # the FMU's axle of the fleet's axle i: copy k's axles follow k A others
+                first = self.fleet.axles[j].start - k * self.units[u].shape[0]
                 mine = [i for i in X if self.vehicle_of[i] == j]
                 cols = [b for b in deck if self.vehicle_of[b] == j]
-                rows[j] = ([int(np.flatnonzero(X == i)[0]) for i in mine], [int(np.flatnonzero(deck == b)[0]) for b in cols],
+                rows[j] = (u, [int(np.flatnonzero(X == i)[0]) for i in mine], [int(np.flatnonzero(deck == b)[0]) for b in cols],
                            tuple(f"dp_c_{q}_{i - first + 1}_{b - first + 1}" for q in ("du", "dud", "dudd")
                                  for i in mine for b in cols))
             names = self._jacobian_names[key] = (bridge, rows)
         bridge, rows = names
         C = self._bridge_fmu.get_reals(bridge).reshape(3, len(deck), len(X))
         jacobian = -np.eye(len(X))
-        for j, (mine, cols, vehicle) in rows.items():
-            S = self._vehicle_fmus[j].get_reals(vehicle).reshape(3, len(mine), len(cols))
+        for u, mine, cols, vehicle in rows.values():
+            S = self._vehicle_fmus[u].get_reals(vehicle).reshape(3, len(mine), len(cols))
             jacobian[mine] += np.einsum("kab,kbl->al", S, C[:, cols])
         return jacobian
 
@@ -612,13 +668,19 @@ class CosimSystem:
         axle = np.array([state.y1, state.y1d, state.y1dd])
         body = np.array([state.y2, state.y2d, state.y2dd])
         road_force = np.zeros(fleet.n_axles)
-        for j in step.stepped:
-            inst = self._vehicle_fmus[j]
-            snaps[1 + j] = inst.snapshot()
-            clocks[j] = t1
-            q = inst.get_reals(self._q_names[j]).reshape(3, -1).T        # (n_dofs, 3): q, qd, qdd
-            axle[:, fleet.axles[j]], body[:, fleet.bodies[j]] = (part.T for part in fleet.split(j, q))
-            road_force[fleet.axles[j]] = inst.get_reals(self._vehicle_force[j])
+        dofs = {}
+        for u in step.stepped:
+            inst, unit = self._vehicle_fmus[u], self.units[u]
+            snaps[1 + u] = inst.snapshot()
+            clocks[u] = t1
+            dofs[u] = inst.get_reals(unit.q).reshape(3, -1).T             # (n_dofs, 3): q, qd, qdd
+            road_force[unit.axles] = inst.get_reals(unit.force)
+        # only the moving vehicles' motion: one ahead stays at 0, one gone as it left (as
+        # the monolithic solver keeps them), though its fleet FMU rides it on the road
+        for j in step.moving:
+            u, k = self._unit_of[int(j)]
+            n = self.units[u].shape[1]
+            axle[:, fleet.axles[j]], body[:, fleet.bodies[j]] = (part.T for part in fleet.split(j, dofs[u][k * n:(k + 1) * n]))
         out = self._bridge_outputs()
         on = step.on
         u, ud, udd = (np.where(on, row, 0.0) for row in deck)
@@ -638,10 +700,11 @@ class _MacroStep:
     h: float
     on: np.ndarray          # axles on the bridge
     road: np.ndarray        # axles on the road, of vehicles partly on the bridge
-    stepped: tuple          # vehicles whose FMU steps (partly or wholly on the bridge)
+    moving: tuple           # vehicles partly or wholly on the bridge
+    stepped: tuple          # vehicle FMUs (units) that step: those carrying a moving vehicle
     unknown: np.ndarray     # indices of the axles whose force is iterated (contact, tyre)
     kinematics: np.ndarray  # the bridge FMU's x_i, v_i, a_i at the step's start, in turn
-    fmu_mode: list          # the vehicle FMUs' mode input
+    fmu_mode: np.ndarray    # the vehicle FMUs' mode input, per axle of the fleet
     impulses: np.ndarray    # the FMUs' J inputs: impulses at the step's start (N s), mostly 0
 
     @property
@@ -650,10 +713,10 @@ class _MacroStep:
 
 
 def solve_cosim(scenario, *, scheme="implicit", acceleration=DEFAULT_ACCELERATION, tol=1e-10, max_iter=50,
-                allow_unstable=False, fmu_dir=None, progress=None):
+                allow_unstable=False, fmu_dir=None, progress=None, vehicle_fmus=DEFAULT_VEHICLE_FMUS):
     """Simulate ``scenario`` through the FMUs; the Result carries ``coupling`` statistics."""
     with CosimSystem(scenario, scheme=scheme, acceleration=acceleration, tol=tol, max_iter=max_iter,
-                     allow_unstable=allow_unstable, fmu_dir=fmu_dir) as system:
+                     allow_unstable=allow_unstable, fmu_dir=fmu_dir, vehicle_fmus=vehicle_fmus) as system:
         try:
             result = solve(scenario, progress=progress, system=system)
         except SolverError as exc:

@@ -1,17 +1,19 @@
-"""Multi-axle vehicles through the co-simulation: one VbiLinearVehicle FMU per vehicle, its
-axles mapped to the bridge FMU's axle slots, every axle in its own mode.  The master solves
+"""Multi-axle vehicles through the co-simulation: VbiLinearVehicle FMUs (one for the vehicles
+with equal matrices, or one per vehicle), their axles mapped to the bridge FMU's axle slots,
+every axle in its own mode.  The master solves
 the monolithic solver's discrete equations, so the two agree to the coupling tolerance:
 on both multi-axle examples, through per-axle separations, matched and plastic impacts, a
 vehicle longer than the bridge on the road at both ends (rigid, and on tyres) and a mixed
 fleet.  Measured differences are quoted beside each tolerance."""
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from master.fmu_system import CosimSystem, solve_cosim
+from master.fmu_system import FLEET_DOFS, CosimSystem, solve_cosim, vehicle_units
 from master.scenario import Scenario
 from master.solver import solve
 from vbi_cosim.scenario_file import load_scenario
@@ -101,6 +103,35 @@ def test_a_mixed_fleet_on_three_spans():
     agree(sc, 1e-9, 1e-9)
 
 
+def test_a_fleet_fmu_and_one_fmu_per_vehicle_give_the_same_crossing():
+    """Three equal half cars and the paper's 2-DOF vehicle over the paper's rough deck,
+    separating with plastic impacts: one fleet FMU for the half cars (and one for the other)
+    or four FMUs, the same separations, impulses and D_d (4e-15 apart); the railway train
+    of eight 10-DOF cars goes in two fleet FMUs (at most FLEET_DOFS DOFs each)."""
+    sc, _ = load_scenario(EXAMPLES / "half_car.toml")
+    cars = tuple(replace(sc.vehicles[0], offset=o) for o in (0.0, 11.0, 24.0))
+    sc = sc.with_(vehicles=cars + (Vehicle.from_ratios(6.0e4, 0.25, 10.0, 0.1, offset=37.0),), recontact="plastic",
+                  steps=300)
+    with CosimSystem(sc) as system:
+        assert [u.vehicles for u in system.units] == [(0, 1, 2), (3,)] and len(system.fmus) == 3
+    fleet, each = solve_cosim(sc), solve_cosim(sc, vehicle_fmus="each")
+    assert fleet.Dd == pytest.approx(each.Dd, rel=1e-12) and fleet.Dm == pytest.approx(each.Dm, rel=1e-12)
+    same_events(each, fleet, 1e-9)
+    assert len(each.separations) >= 3 and {s["vehicle"] for s in each.separations} >= {0, 1}
+    for a, b in zip(each.impacts, fleet.impacts):
+        assert b["impulse"] == pytest.approx(a["impulse"], rel=1e-9)
+
+    def by_time(result):    # an event 1e-14 s from a step's end may add a row in one run: the last per instant
+        t = np.round(result.t[::-1] / sc.crossing_time, 9)
+        return result.pc[:, ::-1][:, np.unique(t, return_index=True)[1]]
+
+    np.testing.assert_allclose(by_time(fleet), by_time(each), rtol=0, atol=1e-7 * sc.linear_fleet().weight(sc.g).max())
+    train, _ = load_scenario(EXAMPLES / "railway_10dof_train.toml")
+    assert [len(u.vehicles) for u in vehicle_units(train.linear_fleet())] == [FLEET_DOFS // 10, 8 - FLEET_DOFS // 10]
+    with pytest.raises(ParameterError, match="vehicle_fmus = 'some'"):
+        solve_cosim(sc, vehicle_fmus="some")
+
+
 def test_reconfigure_needs_vehicles_of_the_same_shape():
     """A sweep reuses the FMUs: other matrices of the same shape are parameters; another
     number of axles or DOFs is refused naming the vehicle."""
@@ -114,6 +145,11 @@ def test_reconfigure_needs_vehicles_of_the_same_shape():
         assert system.fleet.vehicles[0].mass > half_car().mass
         with pytest.raises(ParameterError, match=r"vehicles\[0\].*2 axles, 4 DOFs"):
             system.reconfigure(Scenario(beam, (three_axle_truck(),), SpeedLaw(20.0), steps=40))
+    pair = Scenario(beam, (half_car(), half_car(offset=12.0)), SpeedLaw(20.0), steps=40)
+    with CosimSystem(pair) as system:          # one fleet FMU: its vehicles must stay alike
+        system.reconfigure(pair.with_(vehicles=(heavier.vehicles[0], replace(heavier.vehicles[0], offset=9.0))))
+        with pytest.raises(ParameterError, match="not alike"):
+            system.reconfigure(pair.with_(vehicles=(half_car(), replace(heavier.vehicles[0], offset=9.0))))
 
 
 

@@ -28,8 +28,9 @@ def fmus(tmp_path_factory):
     two = build(out / "two", names=["VbiVehicle"])["VbiVehicle"]
     quarter = build(out / "quarter", names=["VbiLinearVehicle"], vehicle="paper-quarter-car")["VbiLinearVehicle"]
     half = build(out / "half", names=["VbiLinearVehicle"], vehicle="half-car")["VbiLinearVehicle"]
+    fleet = build(out / "fleet", names=["VbiLinearVehicle"], vehicle="half-car", fleet=3)["VbiLinearVehicle"]
     return {name: (str(path), extract(str(path), str(tmp_path_factory.mktemp(name))))
-            for name, path in (("two", two), ("quarter", quarter), ("half", half))}
+            for name, path in (("two", two), ("quarter", quarter), ("half", half), ("fleet", fleet))}
 
 
 @pytest.fixture
@@ -139,6 +140,63 @@ def test_the_interface_matrix_predicts_a_shifted_step_through_the_pitch(make):
     np.testing.assert_allclose(lin.get(["p_c_1", "p_c_2"]), predicted, rtol=1e-9)
 
 
+@pytest.mark.parametrize("contact", ["rigid", "compliant"])
+def test_a_fleet_build_steps_each_copy_as_its_own_vehicle_would(make, contact):
+    """Three half cars in one instance (fleet = 3): each copy's DOFs, forces, positions and
+    interface block are those of a one-vehicle FMU given that copy's inputs and modes (one
+    copy with an axle in flight, one under an impact force, an impulse); the entries between
+    copies are not variables (0)."""
+    common = {"contact": contact, "input_timing": "end", "v0": 20.0, "x0": 3.0, "tyre_k": 2e6, "tyre_c": 1e3}
+    offsets = (0.0, 12.5, 31.0)
+    fleet = make("fleet", {**common, **{f"offset_{k + 1}": o for k, o in enumerate(offsets)}})
+    alone = [make("half", {**common, "offset": o}) for o in offsets]
+    assert "dp_c_du_1_2" in fleet.vr and "dp_c_du_2_3" not in fleet.vr and "dp_c_du_6_5" in fleet.vr
+    t, h = 0.0, 4e-3
+    for k in range(40):
+        t_ = t + h
+        for c, single in enumerate(alone):
+            ins = {}
+            for b in (1, 2):
+                a = 2 * c + b
+                mode = FLIGHT if (c, b) == (1, 2) and 10 <= k < 20 else IMPACT if (c, b) == (2, 1) and 15 <= k < 18 \
+                    else CONTACT
+                values = {"u": 1e-3 * np.sin(30 * t_ + a), "ud": 0.03 * np.cos(30 * t_ + a), "udd": -0.9 * np.sin(30 * t_),
+                          "P": 4e4 if mode == IMPACT else 0.0, "J": 25.0 if (c, b, k) == (0, 2, 25) else 0.0,
+                          "mode": mode}
+                ins.update({f"{n}_{b}": v for n, v in values.items()})
+                fleet.set({f"{n}_{a}": v for n, v in values.items()})
+            single.set(ins)
+            single.step(t, h)
+        fleet.step(t, h)
+        t = t_
+        for c, single in enumerate(alone):
+            mine = [f"{q}_{4 * c + i}" for q in ("q", "qd", "qdd") for i in range(1, 5)]
+            own = [f"{q}_{i}" for q in ("q", "qd", "qdd") for i in range(1, 5)]
+            np.testing.assert_allclose(fleet.get(mine), single.get(own), rtol=1e-12, atol=1e-15)
+            for name in ("p_c", "x", "gap", "W"):
+                np.testing.assert_allclose(fleet.get([f"{name}_{2 * c + 1}", f"{name}_{2 * c + 2}"]),
+                                           single.get([f"{name}_1", f"{name}_2"]), rtol=1e-12, atol=1e-9)
+            block = [f"dp_c_{q}_{2 * c + a}_{2 * c + b}" for q in ("du", "dud", "dudd", "dP") for a in (1, 2)
+                     for b in (1, 2)]
+            own = [f"dp_c_{q}_{a}_{b}" for q in ("du", "dud", "dudd", "dP") for a in (1, 2) for b in (1, 2)]
+            expected = single.get(own)      # on tyres central differences: rounding, on the block's scale
+            np.testing.assert_allclose(fleet.get(block), expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+    assert fleet.get(["x_3"])[0] == pytest.approx(3.0 + 20.0 * t - 12.5, rel=1e-12)
+
+
+def test_a_fleet_build_names_a_bad_offset(fmus):
+    inst = Instance(*fmus["fleet"], "bad")
+    try:
+        inst.set({"offset_2": -4.0})
+        inst.fmu.enterInitializationMode()
+        inst.initialised = True
+        with pytest.raises(FMICallException):
+            inst.fmu.exitInitializationMode()
+        assert "parameters 'offset_*' = [0.0, -4.0, 31.0]: each must be >= 0" in inst.error(), inst.error()
+    finally:
+        inst.close()
+
+
 def test_rollback_is_bit_identical_across_mode_switches(make):
     lin = make("half", {"contact": "rigid", "input_timing": "end"})
     lin.set({"u_1": -1e-3, "ud_1": -0.1})
@@ -224,6 +282,9 @@ def test_a_build_for_a_shape_without_a_preset_and_for_the_railway_car(tmp_path):
         build(tmp_path / "bad", names=["VbiLinearVehicle"], vehicle="bus")
 
 
-def test_the_masters_build_is_one_per_shape():
+def test_the_masters_build_is_one_per_shape_and_fleet_size():
     assert ensure_vehicle_fmu(2, 4) == ensure_vehicle_fmu(2, 4)
     assert ensure_vehicle_fmu(2, 4).parent.name == "vehicle-2axles-4dofs"
+    assert ensure_vehicle_fmu(2, 4, fleet=3).parent.name == "vehicle-2axles-4dofs-x3"
+    with pytest.raises(BuildError, match="fleet"):
+        build(ensure_vehicle_fmu(2, 4).parent.parent / "never", names=["VbiLinearVehicle"], fleet=0)

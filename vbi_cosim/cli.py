@@ -13,7 +13,7 @@ import sys
 import numpy as np
 
 from master.coupling import ACCELERATIONS, DEFAULT_ACCELERATION
-from master.fmu_system import SCHEMES
+from master.fmu_system import SCHEMES, VEHICLE_FMUS
 from master.scenario import PRESETS, RECONTACT, preset, steps_for_macro_step
 from master.solver import SOLVERS, SolverError
 from master.ssp import MAX_TYRE_STEP, paper_ssp_scenario, start_time, tyre_step, write_ssp
@@ -86,6 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--acceleration", choices=tuple(ACCELERATIONS), default=None,
                      help=f"how the implicit coupling solves each step's interface (default {DEFAULT_ACCELERATION}: "
                           "Newton on the FMUs' interface matrices; iqn-ils, aitken: fixed-point acceleration)")
+    run.add_argument("--vehicle-fmus", choices=VEHICLE_FMUS, default=None,
+                     help="co-simulation: fleet (default: one vehicle FMU for the vehicles with equal matrices, "
+                          "a convoy's) or each (one FMU per vehicle); the numbers are the same")
     run.add_argument("--coupling-tol", type=number, default=None, metavar="TOL",
                      help="implicit coupling tolerance on the contact forces, relative to the axle load "
                      "(default 1e-10)")
@@ -150,7 +153,7 @@ def cmd_run(args):
     else:
         scenario, options = preset(args.preset or "paper-rough", **kw, **solver_kw), dict(SOLVER_DEFAULTS)
     flags = dict(solver=args.solver, scheme=args.scheme, acceleration=args.acceleration,
-                 coupling_tol=args.coupling_tol)
+                 coupling_tol=args.coupling_tol, vehicle_fmus=args.vehicle_fmus)
     options.update({k: v for k, v in flags.items() if v is not None})
     if args.macro_step is not None:
         if args.steps is not None:

@@ -67,6 +67,7 @@ Schema (units SI; [..] optional unless marked required)::
     scheme = "implicit"                   # implicit | gauss-seidel | jacobi (cosim)
     acceleration = "newton"               # newton (the FMUs' interface matrices) | iqn-ils | aitken (cosim, implicit)
     coupling_tol = 1e-10
+    vehicle_fmus = "fleet"                # fleet (one FMU for equal vehicles) | each (one per vehicle) (cosim)
     free_time = 0.0                       # free vibration after the last exit (s)
 
     [impact]                              # master.impact.ImpactSettings fields
@@ -84,7 +85,7 @@ import sys
 from pathlib import Path
 
 from master.coupling import ACCELERATIONS, DEFAULT_ACCELERATION
-from master.fmu_system import SCHEMES, solve_cosim
+from master.fmu_system import DEFAULT_VEHICLE_FMUS, SCHEMES, VEHICLE_FMUS, solve_cosim
 from master.impact import ImpactSettings
 from master.scenario import (CONTACT_MODELS, RECONTACT, Scenario, fundamental_frequency, speed_from_alpha,
                              steps_for_macro_step)
@@ -107,7 +108,8 @@ __all__ = ["load_scenario", "loads_scenario", "SOLVER_DEFAULTS", "SOLVERS", "sol
 
 INTEGRATORS = ("wilson", "newmark")
 #: Solver options that are not part of a Scenario, with their defaults.
-SOLVER_DEFAULTS = dict(solver="cosim", scheme="implicit", acceleration=DEFAULT_ACCELERATION, coupling_tol=1e-10)
+SOLVER_DEFAULTS = dict(solver="cosim", scheme="implicit", acceleration=DEFAULT_ACCELERATION, coupling_tol=1e-10,
+                       vehicle_fmus=DEFAULT_VEHICLE_FMUS)
 
 _TOP = ("name", "g", "bridge", "roughness", "vehicles", "convoy", "speed", "contact", "solver", "impact")
 _BRIDGE = ("spans", "EI", "rhoA", "ends", "left", "right", "modes", "damping", "monitors")
@@ -127,7 +129,7 @@ _SPEED = ("v0", "v0_kmh", "alpha", "a")
 _CONTACT = ("model", "tyre")
 _TYRE = ("law", "stiffness", "damping", "exponent")
 _SOLVER = ("solver", "steps", "macro_step", "integrator", "theta", "recontact", "scheme", "acceleration",
-           "coupling_tol", "free_time")
+           "coupling_tol", "vehicle_fmus", "free_time")
 _IMPACT = tuple(ImpactSettings.__dataclass_fields__)
 _MISSING = object()
 MAX_VEHICLES = 1000
@@ -469,7 +471,8 @@ def _solver(t: _Table | None, n_vehicles):
     options, scenario_kw, macro_step = dict(SOLVER_DEFAULTS), {}, None
     if t is None:
         return options, scenario_kw, macro_step
-    for name, choices in (("solver", SOLVERS), ("scheme", SCHEMES), ("acceleration", tuple(ACCELERATIONS))):
+    for name, choices in (("solver", SOLVERS), ("scheme", SCHEMES), ("acceleration", tuple(ACCELERATIONS)),
+                          ("vehicle_fmus", VEHICLE_FMUS)):
         options[name] = t.string(name, options[name], choices)
     options["coupling_tol"] = t.number("coupling_tol", options["coupling_tol"], low=0.0, strict=True)
     if t.has("steps") and t.has("macro_step"):
@@ -517,7 +520,7 @@ def load_scenario(path):
     """Read a scenario file; returns ``(Scenario, options)``.
 
     ``options`` holds the solver settings a Scenario does not carry: ``solver`` ('cosim' or
-    'monolithic'), ``scheme``, ``acceleration``, ``coupling_tol`` (defaults SOLVER_DEFAULTS).
+    'monolithic'), ``scheme``, ``acceleration``, ``coupling_tol``, ``vehicle_fmus`` (defaults SOLVER_DEFAULTS).
     Raises ParameterError naming the key path and the value for any bad, missing or
     unknown key, and ParameterError('scenario', path, ...) for an unreadable file or bad
     TOML syntax (with its line and column).
@@ -567,5 +570,6 @@ def solve_scenario(scenario, options, **kw):
     if options.get("solver", "cosim") == "cosim":
         return solve_cosim(scenario, scheme=options.get("scheme", "implicit"),
                            acceleration=options.get("acceleration", DEFAULT_ACCELERATION),
-                           tol=options.get("coupling_tol", 1e-10), **kw)
+                           tol=options.get("coupling_tol", 1e-10),
+                           vehicle_fmus=options.get("vehicle_fmus", DEFAULT_VEHICLE_FMUS), **kw)
     return solve(scenario, **kw)

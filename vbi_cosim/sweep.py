@@ -155,7 +155,7 @@ def _file_scenario(base, alpha, treatment, overrides):
 
 
 _COSIM_KEYS = {"scheme": "scheme", "acceleration": "acceleration", "coupling_tol": "tol", "tol": "tol",
-               "max_iter": "max_iter", "allow_unstable": "allow_unstable"}
+               "max_iter": "max_iter", "allow_unstable": "allow_unstable", "vehicle_fmus": "vehicle_fmus"}
 
 
 def build_spec(*, preset=None, path=None, alphas, treatments=None, solver=None, steps=None, n_modes=None,

@@ -150,12 +150,8 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         self.register_table((f"monitor_position_{k}", PARAM, FIXED, Real, 0.0, "m",
                              f"extra monitor {k}: position, 0 .. L; the monitors are the mid-span of every span, "
                              f"then these", (0.0, None)) for k in range(1, self.n_slots + 1))
-        for i in range(1, self.n_axles + 1):
-            for name, unit, what, start in INPUTS:
-                setattr(self, f"{name}_{i}", start)
-                self.register_variable(Real(f"{name}_{i}", causality=INPUT, variability=CONT,
-                                            description=f"axle {i}: {what} ({unit})"))
-                self.annotate(f"{name}_{i}", unit)
+        self.register_table((f"{name}_{i}", INPUT, CONT, Real, start, unit, f"axle {i}: {what} ({unit})")
+                            for i in range(1, self.n_axles + 1) for name, unit, what, start in INPUTS)
         # Real outputs live in one array (rollback copies one array, not hundreds of
         # attributes); each variable reads its entry through a getter.  A group is
         # (key, variable names, descriptions), contiguous in the array.
@@ -190,12 +186,8 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
         self._pending, self._due = None, frozenset()
 
         def register_outputs(entries, lazy=False):   # (key, position in the group, name, description)
-            for key, k, name, text in entries:
-                i = self._slices[key].start + k
-                getter = (lambda i=i, g=self._lazy_of[key]: self._read_lazy(i, g)) if lazy else (lambda i=i: self._read(i))
-                self.register_variable(Real(name, causality=OUTPUT, variability=CONT, initial=CALCULATED, description=text,
-                                            getter=getter))
-                self.annotate(name, unit_of[key])
+            self.register_outputs_in((name, self._slices[key].start + k, self._lazy_of[key] if lazy else None,
+                                      unit_of[key], text) for key, k, name, text in entries)
 
         def entries(some):
             return [(key, k, name, text) for key, names, texts in some for k, (name, text) in enumerate(zip(names, texts))]
@@ -344,22 +336,10 @@ class VbiBridge(SlaveSupport, Fmi2Slave):
                               f"of the longest span ({limit:.6g} m): the coupling has probably diverged; the output "
                               "'implausible' flags every such step (this is logged once)")
 
-    def _read(self, i):
-        return float(self._out[i])
-
-    def _read_lazy(self, i, group):
-        if group in self._due:
-            self._due = self._due - {group}
-            try:   # a getter must not raise (pythonfmu: fmi2Fatal): a failure stops the FMU instead
-                self._publish_group(group, *self._pending)
-            except Exception as exc:   # noqa: BLE001
-                for part in self._lazy_slices[group]:
-                    self._out[part] = np.nan
-                self._fail(f"outputs after the step: {type(exc).__name__}: {exc}")
-        return float(self._out[i])
-
-    def _publish_group(self, group, x0, v0, a0, h, x):
-        """One lazy group of outputs for the step just taken (LAZY_GROUPS)."""
+    def compute_group(self, group):
+        """One lazy group of outputs for the step just taken (LAZY_GROUPS; SlaveSupport
+        computes it when first read)."""
+        x0, v0, a0, h, x = self._pending
         bridge, out, sl, n_mon = self._bridge, self._out, self._slices, len(self._slot_x)
         if group == "static":
             for name, values in zip(("w_static", "M_static", "w_static_min", "M_static_max"),

@@ -1,7 +1,9 @@
 """VbiLinearVehicle: a multi-axle linear vehicle (``LinearVehicle``) as an FMI 2.0 co-simulation slave.
 
-One vehicle, its number of axles and DOFs fixed when the FMU is built (``vehicle``, below);
-its matrices, axle attachment and positions are parameters.  A declarative variable table
+One vehicle, or a fleet of identical ones (a convoy, a train of equal cars: ``fleet``
+copies, one instance for all), its number of axles and DOFs fixed when the FMU is built
+(``vehicle`` and ``fleet``, below); its matrices, axle attachment and positions are
+parameters, and in a fleet each copy's ``offset_k``.  A declarative variable table
 (``variables``), the parameter checks and calls into ``vbi_kernels.vehicle.linear_phases``
 (the step with each axle in its phase, the substeps, the linear input ramp, the force
 sensitivities) and ``linear_impact`` (the impulses); no numerics here.  Inputs per axle as
@@ -12,7 +14,10 @@ each axle's ``mode_a``, with ``compliant`` the tyres decide.  See fmus/linear_ve
 ``fmus/build.py`` fixes ``choices`` and ``vehicle`` through pythonfmu's ``newargs``, rewriting
 the defaults of ``__init__`` in the shipped copy (so no ``from __future__`` import here).
 ``vehicle`` is a preset name (``presets.PRESETS``: the shape and the start values) or
-``"A axles, N dofs"`` (a master's build: ``presets.of_shape``'s start values).
+``"A axles, N dofs"`` (a master's build: ``presets.of_shape``'s start values).  In a fleet
+build the copies are one ``linear.convoy`` (block-diagonal matrices): axle a = (k - 1) A + b
+is copy k's axle b, DOF i = (k - 1) N + j its DOF j, and dp_c_*_a_b exists only for two
+axles of one copy (the others are exactly 0).
 """
 import functools
 import math
@@ -21,12 +26,12 @@ import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.default_experiment import DefaultExperiment
 
-from vbi_kernels.common.errors import ParameterError, check_finite, check_nonnegative, check_positive, check_whole
+from vbi_kernels.common.errors import ParameterError, check_finite, check_positive, check_whole
 from vbi_kernels.common.steppers import INTEGRATORS, MAX_THETA, make_stepper
 from vbi_kernels.vehicle.kinematics import SpeedLaw
-from vbi_kernels.vehicle.linear import LinearVehicle
+from vbi_kernels.vehicle.linear import LinearVehicle, convoy
 from vbi_kernels.vehicle.linear_impact import apply_impulses
-from vbi_kernels.vehicle.linear_phases import communication_step, force_sensitivity, initial_state
+from vbi_kernels.vehicle.linear_phases import LinearState, communication_step, force_sensitivity, initial_state
 from vbi_kernels.vehicle.phases import COMPLIANT, CONTACT, CONTACT_MODELS, FLIGHT, IMPACT, Inputs
 from vbi_kernels.vehicle.presets import from_spec
 from vbi_kernels.vehicle.tyre import TYRE_LAWS, Tyre
@@ -41,7 +46,8 @@ FIXED, CONT, DISC = Fmi2Variability.fixed, Fmi2Variability.continuous, Fmi2Varia
 CONTINUOUS_INPUTS = (("u", "m", "deck surface under the axle (up), at the step start (input_timing = start) or end"),
                      ("ud", "m/s", "total rate of u_a (eq. 3)"), ("udd", "m/s2", "total acceleration of u_a (eq. 4)"),
                      ("P", "N", "impact force, upward on the axle, in mode 3"))
-CHECKS = ((check_positive, ("g", "v0")), (check_nonnegative, ("offset",)), (check_finite, ("a0", "x0")))
+# offset (offset_k in a fleet) is checked with the vehicle it places (_built)
+CHECKS = ((check_positive, ("g", "v0")), (check_finite, ("a0", "x0")))
 
 CONTACTS = Choices.of("vbi.Contact", "contact model", CONTACT_MODELS, (
     "the axles follow the deck; the master switches each axle's mode (separation, impact)",
@@ -57,12 +63,23 @@ assert MODES.value("contact") == CONTACT and MODES.value("flight") == FLIGHT and
 SENSITIVITIES = (("du", "N/m", "u"), ("dud", "N.s/m", "ud"), ("dudd", "N.s2/m", "udd"), ("dP", "1", "P"))
 
 
-def variables(vehicle: LinearVehicle) -> tuple:
-    """The variable table of a build for ``vehicle``'s shape, its values the start values:
-    (name, causality, variability, type, start, unit, description[, (min, max)])."""
-    n, na = vehicle.n_dofs, vehicle.n_axles
-    dofs, axles = range(1, n + 1), range(1, na + 1)
-    W = vehicle.static_loads()
+def start_offsets(vehicle: LinearVehicle, fleet: int) -> tuple:
+    """The start values of a fleet's offset_k: the copies 10 m apart, bumper to bumper."""
+    return tuple(k * (max(vehicle.axle_x) + 10.0) for k in range(fleet))
+
+
+def axle_name(a: int, per_copy: int, fleet: int) -> str:
+    """How a description names axle a (from 1): in a fleet, also its copy and its own index."""
+    return f"axle {a}" if fleet == 1 else f"axle {a} (vehicle {(a - 1) // per_copy + 1}'s axle {(a - 1) % per_copy + 1})"
+
+
+def variables(vehicle: LinearVehicle, fleet: int = 1) -> tuple:
+    """The variable table of a build for ``fleet`` copies of ``vehicle``'s shape, its values
+    the start values: (name, causality, variability, type, start, unit, description[, (min, max)])."""
+    whole = convoy(vehicle, start_offsets(vehicle, fleet))
+    dofs, axles = range(1, vehicle.n_dofs + 1), range(1, vehicle.n_axles + 1)
+    n, na = whole.n_dofs, whole.n_axles
+    W = whole.static_loads()
     rows = []
     for name, what in (("M", "mass"), ("C", "damping"), ("K", "stiffness")):
         A = getattr(vehicle, name)
@@ -75,10 +92,15 @@ def variables(vehicle: LinearVehicle) -> tuple:
               f"the DOF (1 .. {n}) of axle {a}'s displacement", (1, n)) for a in axles]
     rows += [(f"axle_x_{a}", PARAM, FIXED, Real, float(vehicle.axle_x[a - 1]), "m",
               f"axle {a}'s position behind the front axle (the first is 0), >= 0", (0.0, None)) for a in axles]
+    if fleet == 1:
+        rows += [("offset", PARAM, FIXED, Real, 0.0, "m", "distance of the front axle behind the front of the group, "
+                  ">= 0", (0.0, None))]
+    else:
+        rows += [(f"offset_{k}", PARAM, FIXED, Real, float(o), "m", f"distance of vehicle {k}'s front axle behind "
+                  "the front of the group, >= 0", (0.0, None)) for k, o in enumerate(start_offsets(vehicle, fleet), 1)]
+    dofs, axles, per_copy = range(1, n + 1), range(1, na + 1), vehicle.n_axles
     rows += [
         ("g", PARAM, FIXED, Real, 9.81, "m/s2", "gravity, > 0", (0.0, None)),
-        ("offset", PARAM, FIXED, Real, 0.0, "m", "distance of the front axle behind the front of the group, >= 0",
-         (0.0, None)),
         ("v0", PARAM, FIXED, Real, 20.0, "m/s", "speed of the group at t = 0, > 0", (0.0, None)),
         ("a0", PARAM, FIXED, Real, 0.0, "m/s2", "constant acceleration of the group (negative brakes)"),
         ("x0", PARAM, FIXED, Real, 0.0, "m", "position of the group's front at t = 0"),
@@ -96,24 +118,26 @@ def variables(vehicle: LinearVehicle) -> tuple:
          (1, MAX_SUBSTEPS)),
     ]
     for a in axles:
-        rows += [(f"{name}_{a}", INPUT, CONT, Real, 0.0, unit, f"axle {a}: {text}")
+        axle = axle_name(a, per_copy, fleet)
+        rows += [(f"{name}_{a}", INPUT, CONT, Real, 0.0, unit, f"{axle}: {text}")
                  for name, unit, text in CONTINUOUS_INPUTS]
         rows += [(f"mode_{a}", INPUT, DISC, MODES, "contact", None,
-                  f"axle {a}, rigid contact: 1 contact, 2 flight, 3 impact (set by the master)"),
-                 (f"J_{a}", INPUT, DISC, Real, 0.0, "N.s", f"impulse on axle {a}, upward, at the start of every step "
+                  f"{axle}, rigid contact: 1 contact, 2 flight, 3 impact (set by the master)"),
+                 (f"J_{a}", INPUT, DISC, Real, 0.0, "N.s", f"impulse on {axle}, upward, at the start of every step "
                                                            "while nonzero: qd += M^-1 E J (set it back to 0)")]
     rows += [(f"{name}_{i}", OUTPUT, CONT, Real, 0.0, None,
-              f"DOF {i} ({vehicle.labels[i - 1]}): {text} (m or rad by the DOF, per s^k)")
+              f"DOF {i} ({whole.labels[i - 1]}): {text} (m or rad by the DOF, per s^k)")
              for i in dofs for name, text in (("q", "displacement from static equilibrium, up"),
                                               ("qd", "velocity"), ("qdd", "acceleration"))]
     for a in axles:
-        rows += [(f"p_c_{a}", OUTPUT, CONT, Real, float(W[a - 1]), "N", f"upward force of the deck on axle {a}"),
+        axle = axle_name(a, per_copy, fleet)
+        rows += [(f"p_c_{a}", OUTPUT, CONT, Real, float(W[a - 1]), "N", f"upward force of the deck on {axle}"),
                  (f"W_{a}", OUTPUT, CONT, Real, float(W[a - 1]), "N",
-                  f"static load of axle {a} on a rigid flat road (the vehicle's static equilibrium)"),
-                 (f"x_{a}", OUTPUT, CONT, Real, 0.0, "m", f"position of axle {a} along the bridge"),
-                 (f"gap_{a}", OUTPUT, CONT, Real, 0.0, "m", f"axle {a}'s displacement minus u_a"),
+                  f"static load of {axle} on a rigid flat road (the vehicle's static equilibrium)"),
+                 (f"x_{a}", OUTPUT, CONT, Real, 0.0, "m", f"position of {axle} along the bridge"),
+                 (f"gap_{a}", OUTPUT, CONT, Real, 0.0, "m", f"{axle}'s displacement minus u_a"),
                  (f"in_contact_{a}", OUTPUT, DISC, Integer, 1, None,
-                  f"1 if the deck carries axle {a} at the end of the step")]
+                  f"1 if the deck carries {axle} at the end of the step")]
     rows += [("v", OUTPUT, CONT, Real, 20.0, "m/s", "horizontal speed"),
              ("a", OUTPUT, CONT, Real, 0.0, "m/s2", "horizontal acceleration"),
              ("tension", OUTPUT, DISC, Integer, 0, None,
@@ -132,36 +156,50 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
 
     # built in setup(), never changed afterwards: shared by reference in rollback states
-    SHARED_STATE = frozenset({"_vehicle", "_stepper", "_tyre", "_speed", "_names", "_rigid_sensitivities"})
+    SHARED_STATE = frozenset({"_vehicle", "_one", "_stepper", "_tyre", "_speed", "_names", "_at",
+                              "_rigid_sensitivities"})
 
-    def __init__(self, choices="enumeration", vehicle="half-car", **kwargs):
+    def __init__(self, choices="enumeration", vehicle="half-car", fleet=1, **kwargs):
         super().__init__(**kwargs)
         self.choice_type = check_choice_type(choices)   # fixed by the build (fmus/build.py)
         start = from_spec(vehicle)
-        n, na = start.n_dofs, start.n_axles
+        fleet = check_whole("fleet", fleet, 1)
+        n, na = start.n_dofs * fleet, start.n_axles * fleet
         self._t = 0.0
-        self.register_table(variables(start))
+        # Real outputs live in one array (SlaveSupport.register_outputs_in): the table's in
+        # their order, then the sensitivity matrix (n_axles, 4 n_axles), row by row
+        rows = variables(start, fleet)
+        real_outputs = [row for row in rows if row[1] == OUTPUT and row[3] is Real]
+        at = {row[0]: i for i, row in enumerate(real_outputs)}
+        self._sensitivity_at = len(real_outputs)
+        self._out = np.zeros(len(real_outputs) + na * 4 * na)
+        for row in rows:
+            if row[0] in at:
+                self._out[at[row[0]]] = row[4]
+                self.register_outputs_in([(row[0], at[row[0]], None, row[5], row[6])])
+            else:
+                self.register_table([row])
         axles = range(1, na + 1)
         self._names = dict(
             inputs=tuple(f"{name}_{a}" for name, _, _ in CONTINUOUS_INPUTS for a in axles),   # u_1.., ud_1.., ..
             modes=tuple(f"mode_{a}" for a in axles), J=tuple(f"J_{a}" for a in axles),
-            q=tuple(f"{name}_{i}" for name in ("q", "qd", "qdd") for i in range(1, n + 1)),
-            n=n, na=na)
-        self._last_step, self._sensitivity = None, np.zeros((na, 4 * na))
-        # rigid phases: the sensitivity depends on the phases and h alone (linear_phases.
-        # force_sensitivity), so it is kept by them; a cache of pure values, shared by rollback
-        self._rigid_sensitivities = {}
+            in_contact=tuple(f"in_contact_{a}" for a in axles),
+            n=n, na=na, shape=(start.n_axles, start.n_dofs), fleet=fleet)
+        self._at = {name: np.array([at[f"{name}_{i}"] for i in range(1, count + 1)])
+                    for name, count in (("q", n), ("qd", n), ("qdd", n), ("p_c", na), ("W", na), ("x", na),
+                                        ("gap", na))}
+        self._at.update(v=at["v"], a=at["a"])
+        self._last_step, self._due = None, frozenset()
+        self._rigid_sensitivities = {}      # _copy_sensitivity
+        per_copy = start.n_axles
         for a in axles:
-            for b in axles:
-                for k, (name, unit, wrt) in enumerate(SENSITIVITIES):
-                    var = f"dp_c_{name}_{a}_{b}"
-                    self.register_variable(Real(var, causality=OUTPUT, variability=CONT, initial=CALCULATED,
-                                                getter=lambda a=a, c=4 * (b - 1) + k: self._read_sensitivity(a - 1, c),
-                                                description=f"dp_c_{a}/d{wrt}_{b}: the end-of-step force on axle {a} "
-                                                            f"per unit end-of-step {wrt}_{b} over the last step; 0 "
-                                                            "before the first (exact in modes 1-3; central "
-                                                            "differences on tyres)"))
-                    self.annotate(var, unit)
+            copy = range((a - 1) // per_copy * per_copy + 1, (a - 1) // per_copy * per_copy + per_copy + 1)
+            for b in copy:           # copies of a fleet share no spring: other entries are 0
+                self.register_outputs_in(
+                    (f"dp_c_{name}_{a}_{b}", self._sensitivity_at + (a - 1) * 4 * na + 4 * (b - 1) + k, "sensitivity",
+                     unit, f"dp_c_{a}/d{wrt}_{b}: the end-of-step force on axle {a} per unit end-of-step {wrt}_{b} "
+                           "over the last step; 0 before the first (exact in modes 1-3; central differences on tyres)")
+                    for k, (name, unit, wrt) in enumerate(SENSITIVITIES))
         self.register_table([TIMING_ROW])
         self.register_rates(self._names["inputs"], [unit for _, unit, _ in CONTINUOUS_INPUTS for _ in axles])
         self.register_table([ERROR_ROW])
@@ -178,7 +216,7 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
         self._tyre = check(Tyre, law, self.tyre_k, self.tyre_c, self.tyre_exponent) if law else None
         self._stepper = check(make_stepper, integrator, self.theta) if integrator else None
         check(check_whole, "substeps", self.substeps, 1, MAX_SUBSTEPS)
-        self._vehicle = self._built(problems)
+        self._one, self._vehicle = self._built(problems)
         if self._vehicle is not None and not problems and not math.isfinite(self._vehicle.weight(self.g)):
             problems.append(f"parameter 'g' = {self.g!r}: the weight is beyond floating-point range")
         self._timing = self.chosen_or_noted(problems, "input_timing")
@@ -196,28 +234,35 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
         self._publish(self._t, u.u)
 
     def _built(self, problems):
-        """The LinearVehicle of the parameters, or None with its problem noted (matrices by
-        their entries' names, DOF indices counted from 1)."""
-        n, na = self._names["n"], self._names["na"]
+        """(one vehicle, the fleet's convoy of them: ``linear.convoy``; the same for one) of
+        the parameters, or (None, None) with the problem noted (matrices by their entries'
+        names, DOF indices counted from 1)."""
+        na, n = self._names["shape"]
+        fleet = self._names["fleet"]
         matrix = {name: np.array([[getattr(self, f"{name}_{i}_{j}") for j in range(1, n + 1)]
                                   for i in range(1, n + 1)], dtype=float) for name in "MCK"}
         fields = dict(translation=[getattr(self, f"translation_{i}") for i in range(1, n + 1)],
                       axle_dofs=[getattr(self, f"axle_dof_{a}") for a in range(1, na + 1)],
-                      axle_x=[getattr(self, f"axle_x_{a}") for a in range(1, na + 1)])
+                      axle_x=[getattr(self, f"axle_x_{a}") for a in range(1, na + 1)],
+                      offsets=[self.offset] if fleet == 1 else [getattr(self, f"offset_{k}")
+                                                                for k in range(1, fleet + 1)])
         try:
             dofs = tuple(check_whole(f"axle_dof_{a}", d, 1, n) - 1 for a, d in enumerate(fields["axle_dofs"], 1))
-            return LinearVehicle(matrix["M"], matrix["C"], matrix["K"], dofs, tuple(fields["axle_x"]),
-                                 np.array(fields["translation"], dtype=float), self.offset)
+            one = LinearVehicle(matrix["M"], matrix["C"], matrix["K"], dofs, tuple(fields["axle_x"]),
+                                np.array(fields["translation"], dtype=float),
+                                fields["offsets"][0] if fleet == 1 else 0.0)
+            return one, one if fleet == 1 else convoy(one, fields["offsets"])
         except ParameterError as exc:
             if exc.field in matrix:
                 what = f"parameters '{exc.field}_i_j' (the {n} x {n} matrix {exc.field})"
-            elif exc.field in ("axle_dofs", "axle_x", "translation"):
-                what = f"parameters '{exc.field.replace('_dofs', '_dof')}_*' = {fields[exc.field]!r}"
+            elif exc.field in ("axle_dofs", "axle_x", "translation", "offsets"):
+                name = {"axle_dofs": "axle_dof", "offsets": "offset"}.get(exc.field, exc.field)
+                what = f"parameters '{name}_*' = {fields[exc.field]!r}"
             else:
                 what = f"parameter '{exc.field}' = {exc.value!r}"
             problems.append(f"{what}: {exc.reason} (DOF and entry indices in the reason count from 0)"
                             if exc.field in matrix else f"{what}: {exc.reason}")
-            return None
+            return None, None
 
     # -- one communication step -------------------------------------------------------------
     def advance(self, t, h):
@@ -231,6 +276,7 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
         self._state = communication_step(self._stepper, h, self._vehicle, self._phases, state, start, end,
                                          self.substeps, self.g, self._tyre)
         self._last_step = (self._phases, state, start, end, h)
+        self._due = frozenset({"sensitivity"})
         self._inputs = end
         self._publish(t + h, end.u)
         self._check_plausible(t + h)
@@ -241,25 +287,33 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
         return Inputs(*values.reshape(4, self._names["na"]))
 
     def _checked_modes(self) -> np.ndarray:
-        return np.array([self.choice_input(name) for name in self._names["modes"]])
+        return np.array(self.choice_inputs(self._names["modes"]))
 
-    def _read_sensitivity(self, a, column):
-        if self._last_step is not None:
-            phases, state, start, end, h = self._last_step
-            self._last_step = None
-            try:   # a getter must not raise (pythonfmu: fmi2Fatal): a failure stops the FMU instead
-                key = (tuple(int(c) for c in phases), h) if not np.any(phases == COMPLIANT) else None
-                cached = self._rigid_sensitivities.get(key)
-                if cached is None:
-                    cached = force_sensitivity(self._stepper, h, self._vehicle, phases, self.substeps, state, start,
-                                               end, self.g, self._tyre)
-                    if key is not None and len(self._rigid_sensitivities) < 64:
-                        self._rigid_sensitivities[key] = cached
-                self._sensitivity = cached
-            except Exception as exc:   # noqa: BLE001
-                self._sensitivity = np.full_like(self._sensitivity, np.nan)
-                self._fail(f"the contact forces' sensitivity: {type(exc).__name__}: {exc}")
-        return float(self._sensitivity[a, column])
+    def compute_group(self, group):
+        """The sensitivity matrix of the last step (the lazy group of dp_c_*: SlaveSupport),
+        copy by copy in a fleet (they share no spring: the other blocks are 0), each from
+        the one vehicle's kernel."""
+        phases, state, start, end, h = self._last_step
+        (per, n), na = self._names["shape"], self._names["na"]
+        out = np.zeros((na, 4 * na))
+        for k in range(self._names["fleet"]):
+            ax, dofs = slice(k * per, (k + 1) * per), slice(k * n, (k + 1) * n)
+            out[ax, 4 * ax.start:4 * ax.stop] = self._copy_sensitivity(
+                phases[ax], h, LinearState(state.q[dofs], state.qd[dofs], state.qdd[dofs], state.p[ax]),
+                Inputs(*(x[ax] for x in start)), Inputs(*(x[ax] for x in end)))
+        self._out[self._sensitivity_at:] = out.ravel()
+
+    def _copy_sensitivity(self, phases, h, state, start, end):
+        """force_sensitivity of one vehicle; in rigid phases it depends on them and h alone,
+        so it is kept by them (a cache of pure values, shared by rollback)."""
+        key = (tuple(int(c) for c in phases), h) if not np.any(phases == COMPLIANT) else None
+        cached = self._rigid_sensitivities.get(key)
+        if cached is None:
+            cached = force_sensitivity(self._stepper, h, self._one, phases, self.substeps, state, start, end,
+                                       self.g, self._tyre)
+            if key is not None and len(self._rigid_sensitivities) < 64:
+                self._rigid_sensitivities[key] = cached
+        return cached
 
     def _publish(self, t, u):
         """The outputs at time t from the state and the surface u (per axle) at t."""
@@ -267,19 +321,14 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
         values = np.concatenate([state.q, state.qd, state.qdd])
         if not np.all(np.isfinite(values)) or not np.all(np.isfinite(state.p)):
             raise FloatingPointError("the vehicle's state is not finite")
-        for name, value in zip(self._names["q"], values):
-            setattr(self, name, float(value))
-        y = state.q[list(vehicle.axle_dofs)]
-        x = self._speed.position(t, vehicle.positions)
-        compliant = self._phases == COMPLIANT
-        for a in range(vehicle.n_axles):
-            i = a + 1
-            setattr(self, f"p_c_{i}", float(state.p[a]))
-            setattr(self, f"W_{i}", float(self._W[a]))
-            setattr(self, f"x_{i}", float(x[a]))
-            setattr(self, f"gap_{i}", float(y[a] - u[a]))
-            setattr(self, f"in_contact_{i}", int(state.p[a] > 0.0) if compliant[a] else int(self._phases[a] == CONTACT))
-        self.v, self.a = float(self._speed.speed(t)), float(self.a0)
+        out, at = self._out, self._at
+        out[at["q"]], out[at["qd"]], out[at["qdd"]] = state.q, state.qd, state.qdd
+        out[at["p_c"]], out[at["W"]] = state.p, self._W
+        out[at["x"]] = self._speed.position(t, vehicle.positions)
+        out[at["gap"]] = state.q[list(vehicle.axle_dofs)] - u
+        out[at["v"]], out[at["a"]] = self._speed.speed(t), self.a0
+        carried = np.where(self._phases == COMPLIANT, state.p > 0.0, self._phases == CONTACT)
+        self.__dict__.update(zip(self._names["in_contact"], carried.astype(int).tolist()))
 
     def _check_plausible(self, t):
         """Flag (and warn of, once the next step starts from this one) rigid contact in

@@ -110,6 +110,9 @@ def _gram(beam, coef, lam, k, quad_points=None):
     return G
 
 
+RECENT_SHAPES = 8      # abscissa sets whose shapes a Modes keeps
+
+
 @dataclass(frozen=True, eq=False)
 class Modes:
     """First ``n`` modes of a Beam.
@@ -133,6 +136,9 @@ class Modes:
     _lam: np.ndarray = field(repr=False)    # (n_s, n): lam_r of each mode
     _table: np.ndarray = field(repr=False)  # (17, n, n_s): packed for shapes(), see modal_basis
     _inner: np.ndarray = field(repr=False)  # (n_s - 1,) inner node abscissae (m)
+    # the last few abscissae's shapes: a co-simulation step asks for the same wheel
+    # positions several times (the step, the deck under the wheels, the interface matrices)
+    _recent: dict = field(default_factory=dict, init=False, repr=False)
 
     @property
     def n(self) -> int:
@@ -154,10 +160,25 @@ class Modes:
         tuple of ndarray, each shape (n, m)
             d^k Phi_i / dx^k at x (units m^-k), in the order of ``derivs``.
         """
-        # Hot path: few large numpy operations on stacked rows, no per-mode work.
         if not set(derivs) <= {0, 1, 2, 3}:
             raise ParameterError("derivs", derivs, "derivative orders must be 0, 1, 2 or 3")
         x = np.asarray(x, dtype=float).reshape(-1)
+        key = x.tobytes()
+        known = self._recent.get(key)
+        if known is None:
+            if len(self._recent) >= RECENT_SHAPES:
+                del self._recent[next(iter(self._recent))]      # the oldest
+            known = self._recent[key] = {}
+        missing = tuple(k for k in dict.fromkeys(derivs) if k not in known)
+        if missing:
+            for k, values in zip(missing, self._evaluate(x, missing)):
+                values.setflags(write=False)                    # shared by every caller
+                known[k] = values
+        return tuple(known[k] for k in derivs)
+
+    def _evaluate(self, x, derivs):
+        """``shapes`` at x (m,), computed."""
+        # Hot path: few large numpy operations on stacked rows, no per-mode work.
         if self._inner.size:
             T = self._table.take(self._inner.searchsorted(x, side="right"), axis=2)
         else:

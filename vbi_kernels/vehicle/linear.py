@@ -38,7 +38,7 @@ from scipy.linalg import eigh
 from ..common.errors import ParameterError, check_finite, check_nonnegative, check_positive, check_whole
 from .model import GRAVITY, Vehicle
 
-__all__ = ["Body", "Connection", "Axle", "LinearVehicle", "LinearFleet"]
+__all__ = ["Body", "Connection", "Axle", "LinearVehicle", "LinearFleet", "convoy"]
 
 SYMMETRY_RTOL = 1e-12       # on the largest entry: rounding, not modelling
 DEFINITE_TOL = 1e-12        # smallest eigenvalue of the unit-diagonal scaled matrix
@@ -425,6 +425,39 @@ class LinearFleet:
         """(axle rows, body rows) of vehicle j's DOF array q, (n_dofs, ...)."""
         v = self.vehicles[j]
         return q[list(v.axle_dofs)], q[list(v.body_dofs)]
+
+
+def convoy(vehicle: LinearVehicle, offsets) -> LinearVehicle:
+    """Identical copies of ``vehicle`` as one LinearVehicle (what a fleet FMU steps): copy k
+    with its front axle ``offsets[k]`` (m, >= 0) behind the front of the group.
+
+    The matrices are block-diagonal, DOFs and axles copy by copy (DOF i of copy k is
+    k n + i, its axle b is k A + b), so each copy moves exactly as it would alone: no
+    spring joins them.  One copy is ``vehicle`` itself at ``offsets[0]``."""
+    try:
+        offsets = tuple(check_nonnegative("offsets", o) for o in offsets)
+    except TypeError:
+        raise ParameterError("offsets", offsets, "must be a sequence of distances (m)") from None
+    except ParameterError as exc:
+        raise ParameterError("offsets", offsets, f"each {exc.reason}") from None
+    if not offsets:
+        raise ParameterError("offsets", offsets, "at least one copy is needed")
+    if len(offsets) == 1:
+        return LinearVehicle(vehicle.M, vehicle.C, vehicle.K, vehicle.axle_dofs, vehicle.axle_x,
+                             vehicle.translation, offsets[0], vehicle.labels)
+    n, count, front = vehicle.n_dofs, len(offsets), min(offsets)
+
+    def blocks(A):
+        out = np.zeros((count * n, count * n))
+        for k in range(count):
+            out[k * n:(k + 1) * n, k * n:(k + 1) * n] = A
+        return out
+
+    return LinearVehicle(blocks(vehicle.M), blocks(vehicle.C), blocks(vehicle.K),
+                         tuple(k * n + d for k in range(count) for d in vehicle.axle_dofs),
+                         tuple((o - front) + x for o in offsets for x in vehicle.axle_x),
+                         np.tile(vehicle.translation, count), front,
+                         tuple(f"{label}.{k + 1}" for k in range(count) for label in vehicle.labels))
 
 
 # -- checks of a matrix-given vehicle, each naming the field and what was given ---------
