@@ -405,9 +405,8 @@ class CosimSystem:
     def velocity_profile(self, state):
         return self.deck_points, self._bridge_output_at(state, "wd")
 
-    def static_peaks(self, before, after):
-        peaks = self._bridge_output_at(after, "static")   # the FMU is mostly still there
-        return peaks[:len(self.monitors)], peaks[len(self.monitors):]
+    def static_accumulator(self) -> "_StaticOfFMU":
+        return _StaticOfFMU(self)
 
     def kinetic_energy(self, state):
         """The bridge's (its FMU's output) plus the axles' on or over it (J)."""
@@ -710,6 +709,25 @@ class _MacroStep:
     @property
     def t1(self) -> float:
         return self.t0 + self.h
+
+
+class _StaticOfFMU:
+    """CosimSystem.static_accumulator: the bridge FMU's w_static_min_k and M_static_max_k
+    of each recorded step (documented outputs: the master has no model of the bridge),
+    reduced as they come; the FMU is read at the step's state (mostly still there)."""
+
+    def __init__(self, system: CosimSystem):
+        self.system, self.w_min, self.M_max = system, None, None
+
+    def add(self, before, after):
+        peaks = self.system._bridge_output_at(after, "static")
+        m = len(self.system.monitors)
+        w, M = peaks[:m], peaks[m:]
+        self.w_min = w if self.w_min is None else np.minimum(self.w_min, w)
+        self.M_max = M if self.M_max is None else np.maximum(self.M_max, M)
+
+    def extremes(self):
+        return self.w_min, self.M_max
 
 
 def solve_cosim(scenario, *, scheme="implicit", acceleration=DEFAULT_ACCELERATION, tol=1e-10, max_iter=50,

@@ -98,15 +98,11 @@ class CoupledSystem:
         points of the bridge FMU's default build."""
         return self.deck_points, self.bridge.velocity_field(state.qd, self.deck_points)
 
-    def static_peaks(self, before, after: State):
-        """The lowest static deflection and largest static moment at the monitors under the
-        axle loads, over the step from ``before`` to ``after`` (None: at ``after``'s instant)."""
-        if before is None:
-            w, M = self.static.response(self.positions(after.t), self.weight)
-            return w, M
-        t0 = before.t
-        return self.static.step_extremes(self.positions(t0), self.speed.speed(t0), self.speed.acceleration(t0),
-                                         after.t - t0, self.weight)
+    def static_accumulator(self) -> "_StaticOfSteps":
+        """The static reference of a run (system.System): the steps' times are kept and
+        their extremes computed at once when asked for (StaticReference.extremes_over); the
+        kinematics is all they need."""
+        return _StaticOfSteps(self)
 
     def kinetic_energy(self, state: State) -> float:
         """Bridge plus the unsprung masses on or over it (J)."""
@@ -251,12 +247,17 @@ class CoupledSystem:
         motion = [np.concatenate([getattr(state, a), getattr(state, b)]) for a, b in zip(AXLE_MOTION, BODY_MOTION)]
         out_motion = [np.repeat(m[:, None], width, axis=1) for m in motion]
         F = np.repeat(state.F[:, None], width, axis=1)
-        moving = moving_vehicles(self.fleet.axles, state.mode)
+        is_moving = np.zeros(self.fleet.n, bool)
+        is_moving[moving_vehicles(self.fleet.axles, state.mode)] = True
         for kind, all_dofs, all_axles in zip(self._kinds, self._kind_dofs, self._kind_axles):
-            on = np.flatnonzero(np.isin(kind, moving))
+            on = np.flatnonzero(is_moving[kind])
             if not on.size:
                 continue
-            codes, group = np.unique(phases[all_axles[on]], axis=0, return_inverse=True)
+            kind_phases = phases[all_axles[on]]
+            if np.all(kind_phases == kind_phases[0]):       # mostly: one group (np.unique's cost spared)
+                codes, group = kind_phases[:1], np.zeros(on.size, int)
+            else:
+                codes, group = np.unique(kind_phases, axis=0, return_inverse=True)
             for g, code in enumerate(codes):
                 rows = on[group.ravel() == g]
                 dofs, axles = all_dofs[rows].T, all_axles[rows].T          # (n, m), (n_axles, m)
@@ -365,3 +366,20 @@ def _dof_index(fleet, j) -> np.ndarray:
     index[list(v.body_dofs)] = fleet.n_axles + np.arange(fleet.bodies[j].start, fleet.bodies[j].stop)
     return index
 
+
+
+class _StaticOfSteps:
+    """CoupledSystem.static_accumulator: each recorded step's start and length, then the
+    static extremes over all of them in one evaluation."""
+
+    def __init__(self, system: CoupledSystem):
+        self.system, self.steps = system, []
+
+    def add(self, before, after):
+        self.steps.append((after.t, 0.0) if before is None else (before.t, after.t - before.t))
+
+    def extremes(self):
+        t0, h = (np.array(column) for column in zip(*self.steps))
+        system = self.system
+        return system.static.extremes_over(system.positions(t0[:, None]), system.speed.speed(t0)[:, None],
+                                           system.speed.acceleration(t0)[:, None], h, system.weight)

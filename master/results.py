@@ -137,7 +137,7 @@ def magnification(static_w, static_M, t, w, M, crossing_time):
     """D_d, D_m per monitor: dynamic maximum over the crossing / static maximum.
 
     ``static_w`` (downward, m) and ``static_M`` (N m) are the static maxima under the same
-    axle loads: the system's ``static_peaks`` over every recorded step, which include the
+    axle loads: the system's ``static_accumulator`` over every recorded step, which include the
     instants an axle stands on a monitor point, so a single load on a simple span gives
     exactly (m1+m2) g l^3/48EI and (m1+m2) g l/4.
     """
@@ -156,14 +156,12 @@ class Recorder:
         self.separations, self.impacts = [], []
         self._open = {}
         self._last = None                       # the state added last
-        self._static = None                     # (lowest static w, largest static M) so far
+        self._static = system.static_accumulator()   # the static reference, step by step
 
     def add(self, state):
         # the static reference over the step from the last state to this one (the system's
         # own: exact influence lines here, the bridge FMU's outputs in co-simulation)
-        w_min, M_max = self.system.static_peaks(self._last, state)
-        self._static = (w_min, M_max) if self._static is None else (np.minimum(self._static[0], w_min),
-                                                                      np.maximum(self._static[1], M_max))
+        self._static.add(self._last, state)
         self._last = state
         w, M = self.system.monitor(state)
         self.rows.append((state.t, w, M, state.F.copy(), state.y1.copy(), state.y2.copy(),
@@ -208,7 +206,8 @@ class Recorder:
         for s in list(self._open):   # still in the air when leaving: ends at the exit
             self.separation_ended(s, float(system.t_leave[s]), system.length)
         crossing_time = float(system.t_leave.max())
-        Dd_p, Dm_p, sw, sM = magnification(-self._static[0], self._static[1], t, w, M, crossing_time)
+        w_min, M_max = self._static.extremes()
+        Dd_p, Dm_p, sw, sM = magnification(-w_min, M_max, t, w, M, crossing_time)
         on = (mode != AHEAD) & (mode != GONE) & (t[None, :] <= crossing_time)
         ratio = np.where(on, F / system.weight[:, None], np.inf)
         return Result(t=t, w=w, M=M, pc=F, y1=y1, y2=y2, x=x, mode=mode,

@@ -73,11 +73,12 @@ class System(Protocol):
     def velocity_profile(self, state: State):
         """Deck velocity dw/dt along the span: (positions (m), velocities (m/s))."""
 
-    def static_peaks(self, before: State | None, after: State):
-        """The static reference of D_d and D_m over the step from ``before`` to ``after``
-        (None: at ``after``'s instant): the lowest static deflection (m, up) and the largest
-        static sagging moment (N m) at each monitor under the axle loads, at the step's end
-        and at every instant inside it at which an axle stands on a monitor point."""
+    def static_accumulator(self):
+        """The static reference of D_d and D_m for one run: an object whose ``add(before,
+        after)`` takes each recorded step (``before`` None: ``after``'s instant alone) and
+        whose ``extremes()`` then gives the lowest static deflection (m, up) and the largest
+        static sagging moment (N m) at each monitor under the axle loads, over the steps'
+        ends and every instant inside one at which an axle stands on a monitor point."""
 
     def kinetic_energy(self, state: State) -> float:
         """Bridge plus the unsprung masses on or over it (J)."""

@@ -27,6 +27,8 @@ from ..common.errors import ParameterError
 
 __all__ = ["influence_lines", "static_response", "StaticReference"]
 
+CHUNK = 4096    # axle-position rows evaluated together by StaticReference.extremes_over
+
 
 def _hermite(xl, l):
     """Hermite cubic shape functions at local xl (m) on spans of length l: (..., 4)."""
@@ -222,25 +224,47 @@ class StaticReference:
         """Axle positions (K, N) at the instants ``step_extremes`` takes: the step end first,
         then one row per crossing of an axle over a monitor point inside (0, h]."""
         x0, v0, a0 = np.broadcast_arrays(*(np.atleast_1d(np.asarray(arr, dtype=float)) for arr in (x0, v0, a0)))
-        h = float(h)
-        end = travel(x0, v0, a0, h)
-        xm = np.asarray(self.monitors)[None, :]
-        if h <= 0.0 or xm.size == 0:
-            return end[None, :]
+        ends, crossings = self._instants(x0[None], v0[None], a0[None], np.array([float(h)]))
+        return np.concatenate([ends, crossings])
+
+    def extremes_over(self, x0, v0, a0, h, loads, chunk=CHUNK):
+        """``step_extremes`` over S steps at once, reduced: (w_min, M_max), each (m,), the
+        lowest static deflection and the largest moment at each monitor over all of them;
+        x0, v0, a0 (S, N) the axles at each step's start, h (S,) its length (0: the
+        response at x0).  The same numbers as the steps one by one (a solver recording
+        every step, then asking once)."""
+        x0, v0, a0 = np.broadcast_arrays(*(np.atleast_2d(np.asarray(arr, dtype=float)) for arr in (x0, v0, a0)))
+        ends, crossings = self._instants(x0, v0, a0, np.asarray(h, dtype=float).reshape(-1))
+        X = np.concatenate([ends, crossings])
+        m = len(self.monitors)
+        w_min, M_max = np.full(m, np.inf), np.full(m, -np.inf)
+        for k in range(0, len(X), chunk):
+            w, M = self._responses(X[k:k + chunk], loads)
+            w_min, M_max = np.minimum(w_min, w.min(axis=1, initial=np.inf)), np.maximum(M_max, M.max(axis=1, initial=-np.inf))
+        return w_min, M_max
+
+    def _instants(self, x0, v0, a0, h):
+        """(ends (S, N), crossings (C, N)): the axle positions at the end of each of S steps
+        (x0, v0, a0 (S, N) at its start, h (S,)) and at every instant inside one (0, h] at
+        which an axle stands on a monitor point (the axle then at the point itself)."""
+        ends = travel(x0, v0, a0, h[:, None])
+        xm = np.asarray(self.monitors)
+        if xm.size == 0 or not np.any(h > 0.0):
+            return ends, np.zeros((0, x0.shape[1]))
         # roots of a0/2 s^2 + v0 s - d = 0, d = xm - x0, without cancellation (as SpeedLaw.time_at)
-        d = xm - x0[:, None]                              # (N, m)
-        v, a = v0[:, None], a0[:, None]
+        d = xm - x0[..., None]                            # (S, N, m)
+        v, a = v0[..., None], a0[..., None]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             sq = np.sqrt(v * v + 2.0 * a * d)             # nan: the axle turns back before xm
             b = v + np.where(v < 0.0, -sq, sq)
             roots = np.stack([2.0 * d / b,                                    # the one of time_at
                               np.where(a != 0.0, -b / a, np.nan)])            # the other (a0 != 0)
-            inside = np.isfinite(roots) & (roots > 0.0) & (roots <= h)
-        which, axle, monitor = np.nonzero(inside)
-        s = roots[which, axle, monitor]
-        X = travel(x0[None, :], v0[None, :], a0[None, :], s[:, None])
-        X[np.arange(s.size), axle] = xm[0, monitor]       # the crossing axle on the point
-        return np.concatenate([end[None, :], X])
+            inside = np.isfinite(roots) & (roots > 0.0) & (roots <= h[:, None, None])
+        which, step, axle, monitor = np.nonzero(inside)
+        s = roots[which, step, axle, monitor]
+        X = travel(x0[step], v0[step], a0[step], s[:, None])
+        X[np.arange(s.size), axle] = xm[monitor]          # the crossing axle on the point
+        return ends, X
 
     def _responses(self, X, loads):
         """Static (w, M), each (m, K), at the monitors for axle positions X (K, N)."""
