@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from master.scenario import paper_scenario
 from vbi_kernels.common.errors import ParameterError
-from vbi_kernels.vehicle.linear import Axle, Body, Connection, LinearVehicle
+from vbi_kernels.vehicle.linear import Axle, Body, Connection, LinearVehicle, convoy
 from vbi_kernels.vehicle.model import Fleet, Vehicle, contact_force, free_matrices
 from vbi_kernels.vehicle.presets import PRESETS, ice3_car, paper_quarter_car, preset, three_axle_truck
 
@@ -293,3 +293,26 @@ def test_bad_matrices_are_named(field, change):
         LinearVehicle(**args)
     assert exc.value.field == field
     assert exc.value.value is change[field]                    # what was given, as given
+
+
+def test_a_convoy_is_its_copies_side_by_side():
+    """linear.convoy of three half cars: block-diagonal matrices, each copy's static loads,
+    frequencies (three times each) and positions (its offset plus its own axle_x); one copy
+    is the vehicle itself at its offset; bad offsets are named."""
+    car = PRESETS["half-car"]()
+    fleet = convoy(car, (4.0, 0.0, 20.5))
+    n = car.n_dofs
+    for k in range(3):
+        block = slice(k * n, (k + 1) * n)
+        np.testing.assert_array_equal(fleet.K[block, block], car.K)
+    assert np.count_nonzero(fleet.M) == 3 * np.count_nonzero(car.M)
+    np.testing.assert_allclose(fleet.static_loads(), np.tile(car.static_loads(), 3), rtol=1e-13)
+    np.testing.assert_allclose(fleet.natural_frequencies(), np.sort(np.tile(car.natural_frequencies(), 3)), rtol=1e-10)
+    np.testing.assert_allclose(fleet.positions, [4.0, 9.5, 0.0, 5.5, 20.5, 26.0], rtol=0, atol=1e-14)
+    assert fleet.axle_dofs == (2, 3, 6, 7, 10, 11) and fleet.labels[4] == "z0.2"
+    one = convoy(car, (7.0,))
+    assert one.offset == 7.0 and np.array_equal(one.K, car.K)
+    with pytest.raises(ParameterError, match="offsets"):
+        convoy(car, (0.0, -1.0))
+    with pytest.raises(ParameterError, match="at least one copy"):
+        convoy(car, ())

@@ -236,11 +236,14 @@ def test_step_extremes_against_brute_force(seed):
     rng = np.random.default_rng(seed)
     ref = StaticReference(THREE, MONITORS)
     crossings = 0
+    W = rng.uniform(5e4, 2e5, 3)
+    steps, lowest, largest = [], np.inf, -np.inf
     for _ in range(30):
         x0 = rng.uniform(-3.0, THREE.length + 3.0, 3)
         v0 = rng.uniform(-30.0, 60.0, 3)
         a0 = rng.choice([0.0, 1.0, -1.0], 3) * rng.uniform(0.0, 400.0, 3)
-        h, W = rng.uniform(0.01, 0.3), rng.uniform(5e4, 2e5, 3)
+        h = rng.uniform(0.01, 0.3)
+        steps.append((x0, v0, a0, h))
         w_min, M_max = ref.step_extremes(x0, v0, a0, h, W)
         s = np.concatenate([[h], _crossings_by_bisection(x0, v0, a0, h, MONITORS)])
         X = travel(x0[None, :], v0[None, :], a0[None, :], s[:, None])
@@ -252,7 +255,13 @@ def test_step_extremes_against_brute_force(seed):
         np.testing.assert_allclose(M_max, M_bf, rtol=0, atol=1e-12 * scale_M)
         assert ref.instants(x0, v0, a0, h).shape[0] == s.size
         crossings += s.size - 1
+        lowest, largest = np.minimum(lowest, w_bf), np.maximum(largest, M_bf)
     assert crossings >= 5
+    # all the steps at once (a solver asking at the end of a run), a few rows per chunk
+    x0, v0, a0, h = (np.array(column) for column in zip(*steps))
+    w_all, M_all = ref.extremes_over(x0, v0, a0, h, W, chunk=7)
+    np.testing.assert_allclose(w_all, lowest, rtol=0, atol=1e-12 * np.abs(lowest).max())
+    np.testing.assert_allclose(M_all, largest, rtol=0, atol=1e-12 * np.abs(largest).max())
 
 
 def test_instants_take_both_roots_of_a_braking_axle():
