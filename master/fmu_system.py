@@ -503,9 +503,9 @@ class CosimSystem:
                     self.stats.at_rounding_floor += 1
                     break
                 if iterations >= self.max_iter:
-                    raise CouplingError(f"at t = {step.t0:.9g} s the interface did not converge in {iterations} "
-                                        f"iterations: residual {residual:.3g} (relative to the axle load or the force), "
-                                        f"tolerance {self.tol:.3g}")
+                    raise CouplingError(f"at t = {step.t0:.9g} s: the interface did not converge in {iterations} "
+                                        f"iterations (residual {residual:.3g} of the axle load or the force, tolerance "
+                                        f"{self.tol:.3g})")
                 F = self._accelerate(step, F, pc)
                 deck, pc = self._pass(step, F, rollback=True)
                 iterations += 1
@@ -655,7 +655,7 @@ class CosimSystem:
         worst = float(np.max(np.abs(pc[unknown]))) if len(unknown) else 0.0
         bound = math.inf if self.scheme == "implicit" else BLOW_UP * float(self.weight.max())
         if not np.isfinite(worst) or worst > bound:
-            raise CouplingError(f"at t = {step.t0:.9g} s the contact forces diverged (|p_c| = {worst:.3g} N, "
+            raise CouplingError(f"at t = {step.t0:.9g} s: the contact forces diverged (|p_c| = {worst:.3g} N, "
                                 f"{worst / self.weight.max():.3g} x the axle load) with the "
                                 f"{self.scheme} scheme")
 

@@ -16,6 +16,7 @@ from .system import System
 from .events import locate
 from .impact import ImpactOutcome, match_impact, recontact_criteria
 from .results import Recorder, Result
+from .sanity import scenario_warnings
 
 __all__ = ["solve", "SolverError", "SOLVERS"]
 
@@ -32,6 +33,7 @@ class SolverError(RuntimeError):
 
     def __init__(self, message, t, partial=None):
         super().__init__(message if message.startswith("at t =") else f"at t = {t:.9g} s: {message}")
+        # reads as a sentence after "the solver stopped ": at t = ... s: what happened
         self.t, self.partial = t, partial
 
 
@@ -39,17 +41,24 @@ def solve(scenario, *, progress=None, system=None) -> Result:
     """Simulate ``scenario`` (a Scenario) and return its Result.
 
     ``system`` defaults to the scenario's CoupledSystem (the monolithic solver); the
-    co-simulation passes its CosimSystem, which steps the FMUs instead."""
+    co-simulation passes its CosimSystem, which steps the FMUs instead.  The scenario's
+    sanity warnings (sanity.scenario_warnings) go in ``extra["warnings"]``, also of a
+    partial result."""
     start = time.perf_counter()
     system = scenario.system() if system is None else system
+    warnings = scenario_warnings(scenario, scheme=getattr(system, "scheme", "implicit"))
     runner = _Runner(system, scenario)
     try:
         runner.run(progress)
     except (FloatingPointError, np.linalg.LinAlgError, RuntimeError) as exc:  # CouplingError too
         partial = (runner.recorder.result(scenario, runner.n_steps, time.perf_counter() - start)
                    if runner.recorder.rows else None)
+        if partial is not None:
+            partial.extra["warnings"] = warnings
         raise SolverError(str(exc), runner.state.t, partial) from exc
-    return runner.recorder.result(scenario, runner.n_steps, time.perf_counter() - start)
+    result = runner.recorder.result(scenario, runner.n_steps, time.perf_counter() - start)
+    result.extra["warnings"] = warnings
+    return result
 
 
 class _Runner:
@@ -79,7 +88,8 @@ class _Runner:
                 self.step_to(t_next)
                 self.switch_kinematic()
             else:
-                raise RuntimeError(f"more than {MAX_EVENTS_PER_STEP} events in one time step")
+                raise RuntimeError(f"more than {MAX_EVENTS_PER_STEP} events in one time step: the step is probably too "
+                                   "long for the motion (take more steps)")
             if progress is not None:
                 progress(k, self.n_total)
 

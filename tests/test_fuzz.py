@@ -321,15 +321,19 @@ def run_cli(argv):
 
 
 def check_cli_outcome(argv, code, out, err, names):
-    """0 with finite JSON, 2 with one line naming a flag of ``names``, or 1 with one line
-    'solver stopped at t = ...'.  ``names`` maps each fuzzed flag to the words that name it."""
-    lines = err.strip().splitlines()
+    """0 with finite JSON (its sanity warnings said on stderr too), 2 with one line naming a
+    flag of ``names``, or 1 with one line 'the solver stopped at t = ...' after the
+    warnings.  ``names`` maps each fuzzed flag to the words that name it."""
+    warned = [line for line in err.strip().splitlines() if line.startswith("vbi-cosim: warning: ")]
+    lines = [line for line in err.strip().splitlines() if not line.startswith("vbi-cosim: warning: ")]
     if code == 0:
-        finite_tree(json.loads(out))
+        said = json.loads(out)
+        finite_tree(said)
+        assert [f"vbi-cosim: warning: {w}" for w in said["warnings"]] == warned, (argv, err)
         return "ok"
     assert len(lines) == 1, (argv, err)
     if code == 1:
-        assert lines[0].startswith("vbi-cosim: solver stopped at t = "), (argv, lines[0])
+        assert lines[0].startswith("vbi-cosim: the solver stopped at t = "), (argv, lines[0])
         return "solver stopped"
     assert code == 2, (argv, code, err)
     assert lines[0].startswith("vbi-cosim: error: ") and out == "", (argv, lines[0])

@@ -16,6 +16,7 @@ from master.coupling import ACCELERATIONS, DEFAULT_ACCELERATION
 from master.fmu_system import SCHEMES, VEHICLE_FMUS
 from master.scenario import PRESETS, RECONTACT, preset, steps_for_macro_step
 from master.solver import SOLVERS, SolverError
+from master.sanity import scenario_warnings
 from master.ssp import MAX_TYRE_STEP, paper_ssp_scenario, start_time, tyre_step, write_ssp
 from vbi_kernels.bridge.beam import Beam, natural_frequencies
 from vbi_kernels.common.errors import ParameterError
@@ -24,7 +25,7 @@ from .args import Parser, UsageError, number, positive_int
 from .figures import draw_all, draw_axle_forces, read_results
 from . import reproduce as reproduction
 from .scenario_file import SOLVER_DEFAULTS, load_scenario, solve_scenario
-from .sweep import add_sweep_parser, cmd_sweep
+from .sweep import add_sweep_parser, cmd_sweep, print_warnings
 
 __all__ = ["main", "entry", "build_parser", "check_reproduction_flags", "UsageError", "positive_int",
            "REPRODUCTION_OUT"]
@@ -163,12 +164,16 @@ def cmd_run(args):
         scenario = scenario.with_(steps=steps_for_macro_step(scenario.crossing_time, args.macro_step, "--macro-step"))
     for flag, path in (("--csv", args.csv), ("--figure", args.figure)):
         check_output(flag, path)
+    # said before the run (a long one would otherwise keep them until it ends); the result's
+    # JSON carries them too
+    for warning in scenario_warnings(scenario, scheme=options["scheme"] if options["solver"] == "cosim" else "implicit"):
+        print(f"vbi-cosim: warning: {warning}", file=sys.stderr)
     try:
         result = solve_scenario(scenario, options)
     except SolverError as exc:
         if args.csv and exc.partial is not None:
             exc.partial.write_csv(args.csv)
-        print(f"vbi-cosim: solver stopped {exc}" + (f"; results so far in {args.csv}" if args.csv else ""),
+        print(f"vbi-cosim: the solver stopped {exc}" + (f"; results so far in {args.csv}" if args.csv else ""),
               file=sys.stderr)
         return 1
     if args.csv:
@@ -218,6 +223,8 @@ def cmd_reproduce(args):
           file=sys.stderr)
     summary = reproduction.reproduce(out, workers=args.workers or 2, quick=bool(args.quick), solver=solver)
     reproduction.print_table(summary)
+    print_warnings([row for rows in summary["sweeps"].values() for row in rows]
+                   + [dict(alpha=h["alpha"], recontact=t, warnings=h["warnings"]) for t, h in summary["histories"].items()])
     print(f"\nwrote {len(summary['files'])} files into {os.path.join(out, '')}")
     return 0
 

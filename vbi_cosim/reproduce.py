@@ -39,7 +39,7 @@ HISTORY_ALPHA = 0.64
 
 
 ROW_FIELDS = ("alpha", "recontact", "Dd", "Dm", "min_contact_force_ratio", "n_separations", "separations",
-              "n_impacts", "wall_s")
+              "n_impacts", "wall_s", "warnings")
 
 
 def run_sweep(rough, alphas, treatments, workers=1, progress=True, *, solver="monolithic"):
@@ -95,7 +95,8 @@ def reproduce(out="results", *, workers=1, progress=True, sweeps=None, figures=T
             file=name, alpha=HISTORY_ALPHA, weight=float(scenario.linear_fleet().weight(scenario.g)[0]),
             steps=scenario.steps, length=r.length, crossing_time=r.crossing_time, Dd=r.Dd, Dm=r.Dm,
             separations=r.separations, impacts=[{k: v for k, v in imp.items() if k != "velocity"} for imp in r.impacts],
-            impact_settings=dict(beta=scenario.impact.beta, shape=scenario.impact.shape))
+            impact_settings=dict(beta=scenario.impact.beta, shape=scenario.impact.shape),
+            warnings=r.extra.get("warnings", []))
         if treatment == "impact":
             summary["fig12_velocity"] = [imp["velocity"] | {"xi": imp["xi"]} for imp in r.impacts]
     path = os.path.join(out, "summary.json")

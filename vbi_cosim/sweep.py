@@ -69,6 +69,7 @@ from .args import UsageError, positive_int
 from .scenario_file import load_scenario
 
 __all__ = ["SweepSpec", "SweepError", "parse_alpha", "build_spec", "spec_from_manifest", "run_sweep", "run_job",
+           "print_warnings",
            "read_journal", "CSV_FIELDS", "add_sweep_parser", "cmd_sweep", "resume_command", "EXECUTORS"]
 
 EXECUTORS = ("process", "dask")
@@ -295,6 +296,24 @@ def _forget(key):
                 _registry.remove(system)
 
 
+def print_warnings(rows, file=None):
+    """The runs' sanity warnings on stderr: one said in every run once, the others with
+    their run (alpha, recontact)."""
+    file = sys.stderr if file is None else file
+    counts = {}
+    for row in rows:
+        for warning in dict.fromkeys(row.get("warnings", ())):
+            counts[warning] = counts.get(warning, 0) + 1
+    everywhere = [w for w, k in counts.items() if k == len(rows) and len(rows) > 1]
+    for warning in everywhere:
+        print(f"vbi-cosim: warning (every run): {warning}", file=file)
+    for row in rows:
+        for warning in row.get("warnings", ()):
+            if warning not in everywhere:
+                print(f"vbi-cosim: run alpha = {row['alpha']:g}, recontact = {row['recontact']}: warning: {warning}",
+                      file=file)
+
+
 def _result_row(result) -> dict:
     return dict(Dd=result.Dd, Dm=result.Dm, min_contact_force_ratio=result.min_contact_force_ratio,
                 n_separations=len(result.separations),
@@ -327,9 +346,12 @@ def run_job(job: dict) -> dict:
                 if key in getattr(_local, "systems", {}):
                     extra["fmu_warnings"] = system.end_run()    # this run's, its last step's included
         row.update(_result_row(result))
+        extra["warnings"] = result.extra.get("warnings", [])
     except SolverError as exc:
         row.update(Dd=None, Dm=None, min_contact_force_ratio=None, n_separations=None, separations=[],
-                   n_impacts=None, error=f"solver stopped {exc}")
+                   n_impacts=None, error=f"the solver stopped {exc}")
+        if exc.partial is not None:
+            extra["warnings"] = exc.partial.extra.get("warnings", [])
     row.update(solver=solver, wall_s=time.perf_counter() - start, worker=f"{socket.gethostname()}:{os.getpid()}",
                thread=threading.get_ident(), fmu_instances=COUNTERS["fmu_instances"],
                reconfigures=COUNTERS["reconfigures"], sys_path=len(sys.path), **extra)
@@ -659,6 +681,7 @@ def cmd_sweep(args, *, on_row=None) -> int:
                       f"{row['min_contact_force_ratio']:9.4f} {row['n_separations']:4d}")
         print(f"{summary['n_done']}/{summary['n_runs']} runs in {summary['wall_s']:.1f} s; "
               f"files in {os.path.join(out, '')}", file=sys.stderr)
+    print_warnings(summary["rows"])
     for row in summary["rows"]:
         for warning in row.get("fmu_warnings", ()):
             print(f"vbi-cosim: run alpha = {row['alpha']:g}, recontact = {row['recontact']}: warning from FMU "
