@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -227,13 +227,19 @@ class Recorder:
 def describe(scenario) -> dict:
     """JSON-able description of a Scenario."""
     rough = scenario.roughness.describe() if hasattr(scenario.roughness, "describe") else {"kind": "custom"}
+    tyre = scenario.tyre if scenario.contact == "compliant" else None
     return jsonable(dict(
         name=scenario.name, spans=scenario.beam.spans, EI=scenario.beam.EI, rhoA=scenario.beam.rhoA,
         ends=[scenario.beam.left, scenario.beam.right], n_modes=scenario.n_modes, damping=scenario.damping,
+        monitors=list(scenario.monitors),
         vehicles=[_vehicle(v, scenario.g) for v in scenario.vehicles],
-        speed=dict(v0=scenario.speed.v0, a=scenario.speed.a), roughness=rough,
-        integrator=scenario.integrator, theta=scenario.theta, steps=scenario.steps,
-        recontact=scenario.recontact, free_time=scenario.free_time, g=scenario.g, **scenario.meta))
+        speed=dict(v0=scenario.speed.v0, a=scenario.speed.a, x0=scenario.speed.x0), roughness=rough,
+        contact=scenario.contact,
+        tyre=None if tyre is None else dict(law=tyre.law, stiffness=tyre.stiffness, damping=tyre.damping,
+                                            exponent=tyre.exponent),
+        integrator=scenario.integrator, theta=scenario.theta, steps=scenario.steps, h=scenario.crossing_time /
+        scenario.steps, recontact=scenario.recontact, impact=asdict(scenario.impact), free_time=scenario.free_time,
+        g=scenario.g, **scenario.meta))
 
 
 def _vehicle(v, g) -> dict:

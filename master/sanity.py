@@ -51,7 +51,7 @@ def _steps(scenario, h) -> list:
     out = []
     omega = _frequencies(scenario.beam, scenario.n_modes)
     T1, Tn = 2.0 * math.pi / omega[0], 2.0 * math.pi / omega[-1]
-    need = math.ceil(MIN_STEPS_PER_PERIOD * scenario.crossing_time / T1)
+    need = _count(MIN_STEPS_PER_PERIOD * scenario.crossing_time / T1)
     if T1 / h < MIN_STEPS_PER_PERIOD:
         out.append(f"steps = {scenario.steps} over the {scenario.crossing_time:.4g} s crossing give {T1 / h:.3g} steps per "
                    f"period of the bridge's first mode (f1 = {1.0 / T1:.4g} Hz), fewer than {MIN_STEPS_PER_PERIOD}: "
@@ -63,14 +63,19 @@ def _steps(scenario, h) -> list:
         Tv = 2.0 * math.pi / fastest[0]
         out.append(f"the time step h = {h:.3g} s gives {Tv / h:.3g} steps per period of vehicle {fastest[1]}'s highest mode "
                    f"on a rigid road (f = {1.0 / Tv:.4g} Hz), fewer than {MIN_STEPS_PER_PERIOD}: its response is "
-                   f"not converged; take at least {math.ceil(MIN_STEPS_PER_PERIOD * scenario.crossing_time / Tv)} "
+                   f"not converged; take at least {_count(MIN_STEPS_PER_PERIOD * scenario.crossing_time / Tv)} "
                    "steps")
     if h > Tn and T1 / h >= MIN_STEPS_PER_PERIOD:
         first = int(np.flatnonzero(2.0 * math.pi / omega < h)[0]) + 1
         out.append(f"bridge modes {first}..{scenario.n_modes} have periods shorter than the time step h = {h:.3g} s "
                    f"(mode {scenario.n_modes}: {Tn:.3g} s): the stepper cannot follow their vibration; take "
-                   f"{math.ceil(scenario.crossing_time / Tn)} steps or more, or fewer modes")
+                   f"{_count(scenario.crossing_time / Tn)} steps or more, or fewer modes")
     return out
+
+
+def _count(x) -> str:
+    """A count to advise, rounded up: a number beyond any run is said as such."""
+    return f"{math.ceil(x)}" if math.isfinite(x) and x < 1e12 else "far more than 10^12"
 
 
 @functools.lru_cache(maxsize=64)
@@ -109,7 +114,7 @@ def modal_truncation(beam, n_modes: int, monitors: tuple) -> tuple:
                if abs(err) > TRUNCATION_TOL]
         if not bad:
             continue
-        enough = max(math.ceil(n_modes * (abs(err) / TRUNCATION_TOL) ** (1.0 / rate)) for _, err, rate in bad)
+        enough = _count(max(n_modes * (abs(err) / TRUNCATION_TOL) ** (1.0 / rate) for _, err, rate in bad))
         text = " and ".join(f"the static {name} {abs(err):.1%} {'low' if err < 0 else 'high'}" for name, err, _ in bad)
         which = " and ".join(f"D_{name[0]}" for name, _, _ in bad)
         out.append(f"{n_modes} modes rebuild, under an axle load on the monitor at x = {x:g} m, {text}: {which} there "

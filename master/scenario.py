@@ -192,6 +192,12 @@ class Scenario:
         return float(leave - enter)
 
 
+#: how the paper's eq. (74) example is read (docs/readings.md, Roughness), said with every result
+ROUGHNESS_READING = ("r(x) = (d/2)(1 - cos 2 pi x / l_bar) with r_l = l / l_bar (r_l waves on the span) and "
+                     "d = -r_d (m1 + m2) g l^3 / (48 EI): the depth r_d times the static mid-span deflection "
+                     "under the vehicle's weight, troughs downward")
+
+
 def paper_scenario(alpha: float = 0.5, *, rough: bool = False, kappa: float = 0.5, kappa0: float = 0.25,
                    Omega: float = 3.0, zeta_v: float = 0.125, r_d: float = 0.05, r_l: float = 10.0,
                    span: float = PAPER_SPAN, EI: float = PAPER_EI, rhoA: float = PAPER_RHOA,
@@ -218,6 +224,8 @@ def paper_scenario(alpha: float = 0.5, *, rough: bool = False, kappa: float = 0.
     speed = SpeedLaw(speed_from_alpha(alpha, beam))
     meta = dict(alpha=alpha, kappa=kappa, kappa0=kappa0, Omega=Omega, zeta_v=zeta_v, rough=rough,
                 r_d=r_d if rough else 0.0, r_l=r_l if rough else 0.0)
+    if rough:
+        meta["roughness_reading"] = ROUGHNESS_READING
     name = "paper-rough" if rough else "paper-smooth"
     return Scenario(beam, (vehicle,), speed, roughness, g=g, name=name, meta=meta, **solver)
 

@@ -111,6 +111,12 @@ def test_run_json_fields(capsys):
         assert set(sep) >= {"t_start", "t_end", "x_start", "x_end", "xi_start", "xi_end"}
         assert 0 <= sep["xi_start"] < sep["xi_end"] <= 1
         assert sep["xi_start"] == pytest.approx(sep["x_start"] / 25.0, rel=1e-14)
+    prov = data["provenance"]       # where it came from: docs/results.md
+    assert prov["solver"] == {"name": "cosim", "scheme": "implicit", "acceleration": "newton", "coupling_tol": 1e-10,
+                              "vehicle_fmus": "fleet"}
+    assert prov["scenario"] == data["scenario"] and prov["scenario"]["alpha"] == 0.65
+    assert prov["scenario"]["roughness_reading"].startswith("r(x) = (d/2)(1 - cos 2 pi x / l_bar)")
+    assert set(prov["packages"]) == {"numpy", "scipy", "fmpy", "pythonfmu"} and prov["version"]
 
 
 def test_run_flags_change_the_solution(capsys):
@@ -284,7 +290,7 @@ def test_readme_says_how_to_reach_the_command():
     using = text[text.index("## Using it"):]
     assert "`. .venv/bin/activate`" in using and "`.venv/bin/vbi-cosim`" in using
     assert re.search(r"```bash\n\. \.venv/bin/activate\n", using)
-    assert len(readme_commands()) == 17
+    assert len(readme_commands()) == 18
 
 
 @pytest.mark.parametrize("words", readme_commands(), ids=lambda w: " ".join(w) or "reproduction")
@@ -366,6 +372,6 @@ def test_run_hands_on_the_fmus_warnings_naming_the_fmu(capsys):
     naming the FMU instance (here: --recontact ignore keeps the wheel on in tension)."""
     code, out, err = run_cli(capsys, "run", "--preset", "paper-rough", "--alpha", "0.64", "--recontact", "ignore")
     assert code == 0 and "D_d = " in out
-    lines = err.strip().splitlines()
+    lines = [line for line in err.strip().splitlines() if not line.startswith("vbi-cosim: warning: ")]   # sanity's
     assert len(lines) == 1 and lines[0].startswith("vbi-cosim: warning from FMU vehicle0: t = "), err
     assert "rigid contact carries tension" in lines[0]

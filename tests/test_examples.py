@@ -218,8 +218,8 @@ def test_multi_span_crawl_speed_limit(name):
 
 
 def test_the_large_example_agrees_between_the_solvers():
-    """examples/large_3span_20_vehicles.toml (the speed benchmark's large case: 20 vehicle FMUs
-    on one bridge of 20 axle slots, 50 modes), at its 2000 steps: the co-simulation's D_d,
+    """examples/large_3span_20_vehicles.toml (the speed benchmark's large case: 20 vehicles in
+    one fleet FMU on one bridge of 20 axle slots, 50 modes), at its 2000 steps: the co-simulation's D_d,
     D_m and smallest contact force equal the monolithic solver's to the coupling tolerance.
     (Not with fewer: at 1000 steps and below Wilson-theta on rigid contact diverges here,
     in both solvers, as it did before the multi-axle code.)"""

@@ -329,7 +329,8 @@ def check_cli_outcome(argv, code, out, err, names):
     if code == 0:
         said = json.loads(out)
         finite_tree(said)
-        assert [f"vbi-cosim: warning: {w}" for w in said["warnings"]] == warned, (argv, err)
+        if "warnings" in said:       # a run's: said on stderr as in its JSON
+            assert [f"vbi-cosim: warning: {w}" for w in said["warnings"]] == warned, (argv, err)
         return "ok"
     assert len(lines) == 1, (argv, err)
     if code == 1:

@@ -46,8 +46,29 @@ def test_csv_equals_summary_json(results):
     for name, (rough, alphas, treatments) in QUICK_SWEEPS.items():
         rows = read_sweep_csv(out / f"{name}.csv")
         assert [(r["recontact"], r["alpha"]) for r in rows] == [(t, float(a)) for t in treatments for a in alphas]
-        as_json = [{k: v for k, v in row.items() if k != "wall_s"} for row in summary["sweeps"][name]]
+        as_json = [{k: v for k, v in row.items() if k not in ("wall_s", "warnings")} for row in summary["sweeps"][name]]
         assert rows == [{k: (list(map(list, v)) if k == "separations" else v) for k, v in r.items()} for r in as_json]
+
+
+def test_the_summary_says_where_it_came_from(results):
+    """provenance: the version (and commit of a checkout), when, the solver, each sweep's
+    grid, base scenario (the paper's ratios and the roughness reading) and wall time; the
+    files relative to the folder; every run's sanity warnings (the paper's 8 modes give the
+    mid-span moment 5 % low)."""
+    out, summary = results
+    prov = summary["provenance"]
+    assert prov["version"] and prov["created"].endswith("+00:00") and prov["solver"] == {"name": "cosim"}
+    assert set(prov["sweeps"]) == set(QUICK_SWEEPS)
+    for name, (rough, alphas, treatments) in QUICK_SWEEPS.items():
+        sweep = prov["sweeps"][name]
+        assert sweep["alphas"] == list(alphas) and sweep["treatments"] == list(treatments) and sweep["wall_s"] > 0
+        scenario = sweep["scenario"]
+        assert (scenario["kappa"], scenario["kappa0"], scenario["Omega"], scenario["zeta_v"]) == (0.5, 0.25, 3.0, 0.125)
+        assert (scenario["n_modes"], scenario["steps"], scenario["integrator"], scenario["theta"]) == (8, 200, "wilson", 1.4)
+        assert ("roughness_reading" in scenario) == rough
+    assert all(not os.path.isabs(f) and (out / f).is_file() for f in summary["files"])
+    rows = [row for rows in summary["sweeps"].values() for row in rows]
+    assert all(any("5.0% low" in w for w in row["warnings"]) for row in rows)
 
 
 def test_numbers_are_the_solvers(results):
@@ -184,3 +205,78 @@ def test_the_reproductions_folder_per_solver(monkeypatch, capsys, args, folder, 
     assert main(args) == 0
     assert calls == [(folder, dict(workers=2, quick=False, solver=solver))]
     assert capsys.readouterr().out == f"\nwrote 0 files into {folder}/\n"
+
+
+def _report(out):
+    """(the report's text, its parsed elements: [(tag, attrs)], its visible text)."""
+    from html.parser import HTMLParser
+
+    class Collect(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.elements, self.text = [], []
+
+        def handle_starttag(self, tag, attrs):
+            self.elements.append((tag, dict(attrs)))
+
+        def handle_data(self, data):
+            self.text.append(data)
+
+    text = (out / "report.html").read_text(encoding="utf-8")
+    parser = Collect()
+    parser.feed(text)
+    return text, parser.elements, " ".join(parser.text)
+
+
+def test_the_report_holds_every_figure_and_number_and_refers_to_nothing_outside(results):
+    """report.html (the reproduction writes it; `vbi-cosim report` rewrites it): every figure
+    inline, byte for byte the PNG file; every sweep row's D_d and D_m; the histories'
+    events; the warnings; the provenance; the readings of the paper; no reference to another
+    file, server or script."""
+    import base64
+
+    out, summary = results
+    text, elements, visible = _report(out)
+    images = [attrs["src"] for tag, attrs in elements if tag == "img"]
+    pngs = [f for f in summary["files"] if f.endswith(".png")]
+    assert len(images) == len(pngs)
+    for name, src in zip(pngs, images):
+        assert src.startswith("data:image/png;base64,")
+        assert base64.b64decode(src.split(",", 1)[1]) == (out / name).read_bytes(), name
+    for rows in summary["sweeps"].values():
+        for row in rows:
+            assert f"{row['Dd']:.4f}" in visible and f"{row['Dm']:.4f}" in visible
+    for meta in summary["histories"].values():
+        for sep in meta["separations"]:
+            assert f"{sep['xi_start']:.4f}" in visible
+    assert "5.0% low" in visible and summary["provenance"]["version"] in visible and "Provenance" in visible
+    assert "Readings of the paper adopted by vbi-cosim" in visible and "Equilibrium co-ordinates" in visible
+    for tag, attrs in elements:
+        for key in ("src", "href"):
+            if key in attrs:
+                assert attrs[key].startswith(("data:", "#")), (tag, attrs[key][:80])
+        assert not (tag == "link" or (tag == "script" and "src" in attrs)), tag
+    again = out / "again.html"
+    assert main(["report", str(out), "--html", str(again)]) == 0
+    assert again.read_text(encoding="utf-8").count("<img") == len(pngs)
+    again.unlink()
+
+
+def test_the_report_renders_in_a_browser(results, tmp_path):
+    """Headless Chromium (Debian's package) draws the report: a screenshot that is not blank."""
+    import shutil
+    import subprocess
+
+    import matplotlib.image as mpimg
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("no Chromium here (Debian: apt-get install chromium): the report is checked by parsing only")
+    out, _ = results
+    shot = tmp_path / "report.png"
+    subprocess.run([browser, "--headless=new", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+                    "--window-size=1200,2400", f"--screenshot={shot}", (out / "report.html").as_uri()],
+                   capture_output=True, timeout=120, check=False)
+    assert shot.is_file(), "Chromium wrote no screenshot"
+    image = mpimg.imread(shot)
+    assert image.shape[0] >= 2000 and image.shape[1] >= 1000 and image[..., :3].std() > 0.05

@@ -25,6 +25,8 @@ from .args import Parser, UsageError, number, positive_int
 from .figures import draw_all, draw_axle_forces, read_results
 from . import reproduce as reproduction
 from .scenario_file import SOLVER_DEFAULTS, load_scenario, solve_scenario
+from .provenance import provenance, solver_settings
+from .report import REPORT_NAME, write_report
 from .sweep import add_sweep_parser, cmd_sweep, print_warnings
 
 __all__ = ["main", "entry", "build_parser", "check_reproduction_flags", "UsageError", "positive_int",
@@ -52,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quick", action="store_true", default=None,
                         help="reproduction on a coarse alpha grid (a smoke test, not the paper's figures)")
     sub = parser.add_subparsers(dest="command", parser_class=Parser, metavar="COMMAND",
-                                help="modes, run, ssp, plot or sweep (none: the reproduction, options above)")
+                                help="modes, run, ssp, plot, report or sweep (none: the reproduction, options above)")
 
     modes = sub.add_parser("modes", help="natural frequencies of a continuous beam (dynamic stiffness method)")
     modes.add_argument("--spans", type=number, nargs="+", required=True, metavar="L", help="span lengths (m)")
@@ -111,6 +113,10 @@ def build_parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="redraw the figures from the files a reproduction wrote")
     plot.add_argument("result_dir", metavar="RESULT_DIR", help="folder with summary.json and the fig*.csv files")
     plot.add_argument("--dest", default=None, metavar="DIR", help="write the figures here (default RESULT_DIR)")
+    report = sub.add_parser("report", help="one self-contained HTML file of a reproduction's folder (figures, "
+                                           "numbers, warnings, provenance, the readings of the paper)")
+    report.add_argument("result_dir", metavar="RESULT_DIR", help="folder with summary.json (a reproduction's)")
+    report.add_argument("--html", default=None, metavar="FILE", help=f"write it here (default RESULT_DIR/{REPORT_NAME})")
 
     add_sweep_parser(sub)
     return parser
@@ -184,6 +190,7 @@ def cmd_run(args):
         print(f"vbi-cosim: warning from FMU {warning}", file=sys.stderr)
     summary = result.summary()
     summary["solver"] = options["solver"]
+    summary["provenance"] = provenance(solver_settings(options), scenario)
     if args.json:
         print(json.dumps(summary))
     else:
@@ -224,7 +231,8 @@ def cmd_reproduce(args):
     summary = reproduction.reproduce(out, workers=args.workers or 2, quick=bool(args.quick), solver=solver)
     reproduction.print_table(summary)
     print_warnings([row for rows in summary["sweeps"].values() for row in rows]
-                   + [dict(alpha=h["alpha"], recontact=t, warnings=h["warnings"]) for t, h in summary["histories"].items()])
+                   + [dict(alpha=h["alpha"], recontact=t, warnings=h.get("warnings", []))
+                      for t, h in summary.get("histories", {}).items()])
     print(f"\nwrote {len(summary['files'])} files into {os.path.join(out, '')}")
     return 0
 
@@ -237,6 +245,7 @@ _COMMAND_FLAGS = {
     ("sweep", "--workers"): "give it after the command: vbi-cosim sweep ... --workers N",
     ("sweep", "--solver"): "give it after the command: vbi-cosim sweep ... --solver NAME",
     ("plot", "--out"): "'plot' writes into RESULT_DIR or --dest DIR",
+    ("report", "--out"): "'report' writes RESULT_DIR/report.html or --html FILE",
 }
 
 
@@ -273,6 +282,13 @@ def cmd_ssp(args):
     return 0
 
 
+def cmd_report(args):
+    if args.html is not None:
+        check_output("--html", args.html)
+    print(write_report(args.result_dir, args.html))
+    return 0
+
+
 def cmd_plot(args):
     files = draw_all(args.dest or args.result_dir, read_results(args.result_dir))
     for path in files:
@@ -303,7 +319,7 @@ def main(argv=None) -> int:
         if args.command is None:
             return cmd_reproduce(args)
         check_reproduction_flags(args)
-        return {"modes": cmd_modes, "run": cmd_run, "ssp": cmd_ssp, "plot": cmd_plot,
+        return {"modes": cmd_modes, "run": cmd_run, "ssp": cmd_ssp, "plot": cmd_plot, "report": cmd_report,
                 "sweep": cmd_sweep}[args.command](args)
     except (UsageError, ParameterError) as exc:
         print(f"vbi-cosim: error: {exc}", file=sys.stderr)

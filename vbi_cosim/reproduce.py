@@ -11,15 +11,18 @@ import csv
 import io
 import json
 import os
+import time
 
 import numpy as np
 
 from master.fmu_system import solve_cosim
 from master.solver import solve
-from master.results import atomic_write, jsonable
+from master.results import atomic_write, describe, jsonable
 from master.scenario import paper_scenario
 
 from .figures import draw_all, read_results
+from .provenance import provenance
+from .report import REPORT_NAME, write_report
 from . import sweep as sweeps
 
 __all__ = ["reproduce", "SWEEPS", "QUICK_SWEEPS"]
@@ -74,16 +77,22 @@ def reproduce(out="results", *, workers=1, progress=True, sweeps=None, figures=T
     ``solver``: 'cosim' (through the FMUs, the default) or 'monolithic' (the fast path).
     ``sweeps`` replaces the grid (name: (rough, alphas, treatments), names as in SWEEPS);
     ``quick`` uses QUICK_SWEEPS.  The figures are drawn from the files written
-    (figures.draw_all(out, figures.read_results(out))), as ``vbi-cosim plot`` does.
+    (figures.draw_all(out, figures.read_results(out))), as ``vbi-cosim plot`` does.  The
+    summary's ``files`` are relative to ``out``; its ``provenance`` (vbi_cosim.provenance) says
+    each sweep's grid, base scenario and wall time.
     """
     os.makedirs(out, exist_ok=True)
     summary = {"solver": solver, "sweeps": {}, "files": []}
+    grid = {}
     for name, (rough, alphas, treatments) in (sweeps or (QUICK_SWEEPS if quick else SWEEPS)).items():
+        start = time.perf_counter()
         rows = run_sweep(rough, alphas, treatments, workers, progress, solver=solver)
         path = os.path.join(out, f"{name}.csv")
         write_sweep_csv(path, rows)
         summary["sweeps"][name] = rows
         summary["files"].append(path)
+        grid[name] = dict(alphas=list(alphas), treatments=list(treatments), wall_s=time.perf_counter() - start,
+                          workers=workers, scenario=describe(paper_scenario(float(alphas[0]), rough=rough)))
     summary["histories"] = {}
     for treatment in ("ignore", "no-impact", "impact"):
         scenario = paper_scenario(HISTORY_ALPHA, rough=True, recontact=treatment)
@@ -92,19 +101,27 @@ def reproduce(out="results", *, workers=1, progress=True, sweeps=None, figures=T
         r.write_csv(os.path.join(out, name))
         summary["files"].append(os.path.join(out, name))
         summary["histories"][treatment] = dict(
-            file=name, alpha=HISTORY_ALPHA, weight=float(scenario.linear_fleet().weight(scenario.g)[0]),
+            file=name, alpha=HISTORY_ALPHA, wall_s=r.wall_s, weight=float(scenario.linear_fleet().weight(scenario.g)[0]),
             steps=scenario.steps, length=r.length, crossing_time=r.crossing_time, Dd=r.Dd, Dm=r.Dm,
             separations=r.separations, impacts=[{k: v for k, v in imp.items() if k != "velocity"} for imp in r.impacts],
             impact_settings=dict(beta=scenario.impact.beta, shape=scenario.impact.shape),
             warnings=r.extra.get("warnings", []))
         if treatment == "impact":
             summary["fig12_velocity"] = [imp["velocity"] | {"xi": imp["xi"]} for imp in r.impacts]
+    summary["provenance"] = provenance({"name": solver}, sweeps=grid,
+                                       histories={t: describe(paper_scenario(HISTORY_ALPHA, rough=True, recontact=t))
+                                                  for t in summary["histories"]})
     path = os.path.join(out, "summary.json")
     summary["files"].append(path)
-    atomic_write(path, json.dumps(jsonable(summary), indent=1))
     if figures:   # drawn from the files just written, as `vbi-cosim plot` draws them
-        summary["files"][-1:-1] = draw_all(out, read_results(out))
         atomic_write(path, json.dumps(jsonable(summary), indent=1))
+        summary["files"][-1:-1] = draw_all(out, read_results(out))
+    summary["files"] = [os.path.relpath(f, out) for f in summary["files"]]
+    if figures:
+        summary["files"].append(REPORT_NAME)
+    atomic_write(path, json.dumps(jsonable(summary), indent=1))
+    if figures:   # the figures, numbers and provenance in one HTML file
+        write_report(out)
     return jsonable(summary)
 
 

@@ -66,6 +66,7 @@ from vbi_kernels.common.errors import ParameterError
 from vbi_kernels.vehicle.kinematics import SpeedLaw
 
 from .args import UsageError, positive_int
+from .provenance import provenance
 from .scenario_file import load_scenario
 
 __all__ = ["SweepSpec", "SweepError", "parse_alpha", "build_spec", "spec_from_manifest", "run_sweep", "run_job",
@@ -579,7 +580,8 @@ def _summary(manifest, rows, order, status, failed, wall):
     done = [rows[k] for k in order if k in rows]
     return {"manifest": manifest, "status": status, "n_runs": len(order), "n_done": len(done),
             "n_solver_errors": sum(1 for r in done if r.get("error")), "failed": failed, "wall_s": wall,
-            "rows": done}
+            "rows": done, "provenance": provenance({"name": manifest["solver"], **manifest["cosim"]},
+                                                   source=manifest["source"], overrides=manifest["overrides"])}
 
 
 def _write_summary(paths, manifest, rows, order, status, failed, wall):
