@@ -111,10 +111,16 @@ def test_figures_show_the_files_numbers(results, tmp_path):
     sweeps = summary["sweeps"]
     for key, names in (("fig05-08_smooth", ("fig05_Dd_smooth.png", "fig06_Dm_smooth.png")),
                        ("fig07-08_rough", ("fig07_Dd_rough.png", "fig08_Dm_rough.png"))):
+        reference = read_sweep_csv(out / summary["references"][key]["file"])
+        force = summary["references"][key]["moving_force"]
         for qty, name in zip(("Dd", "Dm"), names):
-            (line,) = drawn[name]
-            np.testing.assert_array_equal(line["x"], [r["alpha"] for r in sweeps[key]])
-            np.testing.assert_array_equal(line["y"], [r[qty] for r in sweeps[key]])
+            present, converged, moving = drawn[name]       # the paper's settings, a converged run, the force
+            np.testing.assert_array_equal(present["x"], [r["alpha"] for r in sweeps[key]])
+            np.testing.assert_array_equal(present["y"], [r[qty] for r in sweeps[key]])
+            assert "8 modes, 200 steps" in present["label"] and "16 modes, 400 steps" in converged["label"]
+            np.testing.assert_array_equal(converged["y"], [r[qty] for r in reference])
+            np.testing.assert_array_equal(moving["x"], force["alphas"])
+            np.testing.assert_array_equal(moving["y"], force[qty])
     rows = sweeps["fig13-16_rough"]
     for qty, name in (("Dd", "fig13_Dd_separation.png"), ("Dm", "fig14_Dm_separation.png")):
         lines = drawn[name]
@@ -123,9 +129,19 @@ def test_figures_show_the_files_numbers(results, tmp_path):
             np.testing.assert_array_equal(line["y"], [r[qty] for r in rows if r["recontact"] == treatment])
     for treatment, name in (("no-impact", "fig15_separation_no_impact.png"), ("impact", "fig16_separation_impact.png")):
         segments = [(tuple(line["x"]), line["y"][0]) for line in drawn[name]]
-        assert segments == [(tuple(s), r["alpha"]) for r in rows if r["recontact"] == treatment
-                            for s in r["separations"]]
-        assert segments, name
+        # every alpha computed as a grey row across the span, then its separations
+        assert segments == [seg for r in rows if r["recontact"] == treatment
+                            for seg in [((0.0, 1.0), r["alpha"])] + [(tuple(s), r["alpha"]) for s in r["separations"]]]
+        assert any(s != (0.0, 1.0) for s, _ in segments), name
+    onset = read_sweep_csv(out / summary["separation_onset"]["file"])
+    lines = drawn["fig17_separation_onset.png"]
+    for steps in summary["separation_onset"]["steps"]:
+        curve = next(line for line in lines if line["label"] == f"{steps} steps")
+        sel = [r for r in onset if r["steps"] == steps]
+        np.testing.assert_array_equal(curve["y"], [r["min_contact_force_ratio"] for r in sel])
+        marked = [line for line in lines if line["label"] == f"{steps} steps: separates"]
+        assert [list(m["x"]) for m in marked] == ([[r["alpha"] for r in sel if r["n_separations"]]]
+                                                  if any(r["n_separations"] for r in sel) else [])
     v = paper_scenario(0.64, rough=True).vehicles[0]
     W = (v.M1 + v.M2) * 9.81     # the paper's force ratio is p_c / ((m1 + m2) g)
     for line, treatment in zip(drawn["fig11_contact_force.png"], ("ignore", "no-impact", "impact")):
@@ -138,17 +154,32 @@ def test_figures_show_the_files_numbers(results, tmp_path):
         np.testing.assert_array_equal(line["x"], h["x"][0, on] / 25.0)
         np.testing.assert_allclose(line["y"], h["pc"][0, on] / W, rtol=1e-15)
     first = summary["histories"]["impact"]["impacts"][0]
-    (line,) = drawn["fig10_force_at_impact.png"]
-    assert line["x"][0] <= first["t"] <= line["x"][-1]
+    line = drawn["fig10_force_at_impact.png"][0]
+    assert line["label"] == "contact force" and line["x"][0] <= first["t"] <= line["x"][-1]
+    marks = {m["label"]: m["x"][0] for m in drawn["fig10_force_at_impact.png"][1:]}
+    assert marks["re-contact"] == first["t"]                 # the first impact in the window, marked
     (pulse,) = drawn["fig09_impact_pulse.png"]
     weight = W
     # (measured: equal, and 1.2e-14 apart)
     assert pulse["y"].max() == pytest.approx(first["p_im"] / weight, rel=1e-13) and pulse["y"][0] == 0.0
     assert pulse["y"][-1] == pytest.approx(first["p_c0"] / weight, rel=1e-13)
-    after, before = drawn["fig12_velocity_distribution.png"]
+    after, before, point = drawn["fig12_velocity_distribution.png"][:3]
     mid = min(summary["fig12_velocity"], key=lambda v: abs(v["xi"] - 0.5))
     np.testing.assert_array_equal(after["y"], mid["after"])
     np.testing.assert_array_equal(before["y"], mid["before"])
+    assert point["x"][0] == mid["xi"]
+
+
+def test_the_separation_onset_is_found_below_the_papers_steps(results):
+    """The finding of Fig. 17: on the rough deck alpha = 0.48 and 0.49 keep contact at the
+    paper's 200 steps and separate near x/l = 0.91 from 400 steps on (measured to 1600: the
+    same), which the paper's statement 'no separation up to 0.5' rests on."""
+    out, summary = results
+    rows = {(r["steps"], r["alpha"]): r for r in read_sweep_csv(out / summary["separation_onset"]["file"])}
+    assert all(rows[200, a]["n_separations"] == 0 for a in (0.48, 0.49))
+    for a in (0.48, 0.49):
+        (start, end), = rows[400, a]["separations"]
+        assert 0.90 < start < end < 0.94 and rows[400, a]["min_contact_force_ratio"] == 0.0
 
 
 def test_plot_redraws_the_same_files(results, tmp_path, capsys):

@@ -77,10 +77,14 @@ def test_the_result_carries_the_warnings_and_the_command_line_says_them(capsys):
         [f"vbi-cosim: warning: {w}" for w in said]
 
 
-def test_a_sweep_says_a_warning_of_every_run_once(capsys):
-    rows = [dict(alpha=a, recontact="impact", warnings=["common", f"own {a}"] if a > 0.5 else ["common"])
-            for a in (0.4, 0.6)]
+def test_a_sweep_says_each_kind_of_warning_once(capsys):
+    """Said in every run: once; in one run: with it; the same but for its numbers in some:
+    once, with how many and which alphas."""
+    rows = [dict(alpha=a, recontact="impact", warnings=["common"] + ([f"speed {100 * a:g} m/s"] if a > 0.5 else [])
+                 + (["alone"] if a == 0.4 else [])) for a in (0.4, 0.6, 0.7)]
     print_warnings(rows)
     err = capsys.readouterr().err.splitlines()
     assert err == ["vbi-cosim: warning (every run): common",
-                   "vbi-cosim: run alpha = 0.6, recontact = impact: warning: own 0.6"]
+                   "vbi-cosim: run alpha = 0.4, recontact = impact: warning: alone",
+                   "vbi-cosim: warning (2 runs, alpha 0.6 to 0.7; the first: alpha = 0.6, recontact = impact): "
+                   "speed 60 m/s"]

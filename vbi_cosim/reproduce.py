@@ -19,6 +19,7 @@ from master.fmu_system import solve_cosim
 from master.solver import solve
 from master.results import atomic_write, describe, jsonable
 from master.scenario import paper_scenario
+from vbi_kernels.bridge.moving_force import moving_force_amplification
 
 from .figures import draw_all, read_results
 from .provenance import provenance
@@ -27,9 +28,11 @@ from . import sweep as sweeps
 
 __all__ = ["reproduce", "SWEEPS", "QUICK_SWEEPS"]
 
+#: finer where the curves turn (alpha 0.1 .. 0.3: the dip of D_d and D_m near 0.2)
+_LOW_SPEEDS = np.round(np.r_[np.arange(0.05, 0.3, 0.025), np.arange(0.3, 1.0001, 0.05)], 4)
 SWEEPS = {   # name: (rough, alphas, treatments)
-    "fig05-08_smooth": (False, np.round(np.arange(0.05, 1.0001, 0.05), 4), ("ignore",)),
-    "fig07-08_rough": (True, np.round(np.arange(0.05, 0.5001, 0.05), 4), ("ignore",)),
+    "fig05-08_smooth": (False, _LOW_SPEEDS, ("ignore",)),
+    "fig07-08_rough": (True, _LOW_SPEEDS[_LOW_SPEEDS <= 0.5001], ("ignore",)),
     "fig13-16_rough": (True, np.round(np.arange(0.50, 0.7501, 0.01), 4), ("ignore", "no-impact", "impact")),
 }
 #: A coarse grid with every figure's features (separation, impacts): ``vbi-cosim --quick``.
@@ -39,17 +42,28 @@ QUICK_SWEEPS = {
     "fig13-16_rough": (True, np.array([0.55, 0.64, 0.7]), ("ignore", "no-impact", "impact")),
 }
 HISTORY_ALPHA = 0.64
+#: the converged reference curves of Figs. 5-8: the monolithic solver with five times the
+#: paper's modes and eight times its steps, on the same grid (``quick``: fewer)
+REFERENCE = dict(n_modes=40, steps=1600)
+QUICK_REFERENCE = dict(n_modes=16, steps=400)
+#: the separation onset against the time step (Fig. 17, a finding of this project: at
+#: converged steps the rough deck separates near x/l = 0.91 for alpha 0.48-0.49, which the
+#: paper's 200 steps miss); rough deck, no-impact
+ONSET = (np.round(np.arange(0.46, 0.5201, 0.01), 4), (200, 400, 800, 1600))
+QUICK_ONSET = (np.array([0.48, 0.49]), (200, 400))
+#: the moving-force curve's series (vbi_kernels.bridge.moving_force): enough for a figure
+MOVING_FORCE = dict(n_terms=1001, samples=2001)
 
 
 ROW_FIELDS = ("alpha", "recontact", "Dd", "Dm", "min_contact_force_ratio", "n_separations", "separations",
               "n_impacts", "wall_s", "warnings")
 
 
-def run_sweep(rough, alphas, treatments, workers=1, progress=True, *, solver="monolithic"):
+def run_sweep(rough, alphas, treatments, workers=1, progress=True, *, solver="monolithic", steps=None, n_modes=None):
     """One sweep through vbi_cosim.sweep (``workers`` processes, or this one for 1); rows in
     the order treatments x alphas.  A run the solver stops ends the reproduction."""
     spec = sweeps.build_spec(preset="paper-rough" if rough else "paper-smooth", alphas=[float(a) for a in alphas],
-                      treatments=list(treatments), solver=solver)
+                      treatments=list(treatments), solver=solver, steps=steps, n_modes=n_modes)
     summary = sweeps.run_sweep(spec, None, workers=workers, executor="process" if workers > 1 else "inline",
                     progress=progress)
     bad = summary["failed"] + [r for r in summary["rows"] if r.get("error")]
@@ -59,9 +73,11 @@ def run_sweep(rough, alphas, treatments, workers=1, progress=True, *, solver="mo
     return [{k: row[k] for k in ROW_FIELDS} for row in summary["rows"]]
 
 
-def write_sweep_csv(path, rows):
-    fields = ["alpha", "recontact", "Dd", "Dm", "min_contact_force_ratio", "n_separations", "n_impacts",
-              "separations"]
+def write_sweep_csv(path, rows, steps=False):
+    """A sweep's rows as CSV (figures.read_sweep_csv reads it back); ``steps``: a column of
+    each row's number of time steps first (the separation-onset study)."""
+    fields = (["steps"] if steps else []) + ["alpha", "recontact", "Dd", "Dm", "min_contact_force_ratio",
+                                             "n_separations", "n_impacts", "separations"]
     text = io.StringIO(newline="")
     w = csv.writer(text)
     w.writerow(fields)
@@ -93,6 +109,34 @@ def reproduce(out="results", *, workers=1, progress=True, sweeps=None, figures=T
         summary["files"].append(path)
         grid[name] = dict(alphas=list(alphas), treatments=list(treatments), wall_s=time.perf_counter() - start,
                           workers=workers, scenario=describe(paper_scenario(float(alphas[0]), rough=rough)))
+    references = QUICK_REFERENCE if quick else REFERENCE
+    summary["references"] = {}
+    for name in ("fig05-08_smooth", "fig07-08_rough"):
+        if name not in summary["sweeps"]:
+            continue
+        rough, alphas, _ = (sweeps or (QUICK_SWEEPS if quick else SWEEPS))[name]
+        start = time.perf_counter()
+        rows = run_sweep(rough, alphas, ("ignore",), workers, progress, solver="monolithic", **references)
+        path = os.path.join(out, f"{name}_reference.csv")
+        write_sweep_csv(path, rows)
+        summary["files"].append(path)
+        summary["references"][name] = dict(file=os.path.basename(path), solver="monolithic", **references,
+                                           wall_s=time.perf_counter() - start)
+        summary["references"][name]["moving_force"] = {
+            "alphas": [float(a) for a in alphas],
+            **dict(zip(("Dd", "Dm"), map(list, zip(*(moving_force_amplification(float(a), **MOVING_FORCE)
+                                                     for a in alphas)))))}
+    onset_alphas, onset_steps = QUICK_ONSET if quick else ONSET
+    start, onset = time.perf_counter(), []
+    for steps in onset_steps:
+        onset += [dict(row, steps=steps) for row in run_sweep(True, onset_alphas, ("no-impact",), workers, progress,
+                                                              solver="monolithic", steps=steps)]
+    path = os.path.join(out, "fig17_separation_onset.csv")
+    write_sweep_csv(path, onset, steps=True)
+    summary["files"].append(path)
+    summary["separation_onset"] = dict(file=os.path.basename(path), solver="monolithic", steps=list(onset_steps),
+                                       alphas=[float(a) for a in onset_alphas], wall_s=time.perf_counter() - start,
+                                       rows=onset)
     summary["histories"] = {}
     for treatment in ("ignore", "no-impact", "impact"):
         scenario = paper_scenario(HISTORY_ALPHA, rough=True, recontact=treatment)

@@ -44,6 +44,7 @@ import math
 import multiprocessing
 import multiprocessing.util
 import os
+import re
 import shlex
 import socket
 import sys
@@ -298,21 +299,25 @@ def _forget(key):
 
 
 def print_warnings(rows, file=None):
-    """The runs' sanity warnings on stderr: one said in every run once, the others with
-    their run (alpha, recontact)."""
+    """The runs' sanity warnings on stderr, each kind once: a warning of every run as it is;
+    one of some runs (the same sentence but for its numbers) with how many and which alphas,
+    the first run's sentence shown."""
     file = sys.stderr if file is None else file
-    counts = {}
+    kinds = {}
     for row in rows:
         for warning in dict.fromkeys(row.get("warnings", ())):
-            counts[warning] = counts.get(warning, 0) + 1
-    everywhere = [w for w, k in counts.items() if k == len(rows) and len(rows) > 1]
-    for warning in everywhere:
-        print(f"vbi-cosim: warning (every run): {warning}", file=file)
-    for row in rows:
-        for warning in row.get("warnings", ()):
-            if warning not in everywhere:
-                print(f"vbi-cosim: run alpha = {row['alpha']:g}, recontact = {row['recontact']}: warning: {warning}",
-                      file=file)
+            kinds.setdefault(re.sub(r"\d[\d.e+-]*", "#", warning), []).append((row, warning))
+    for said in kinds.values():
+        row, warning = said[0]
+        if len(said) == len(rows) and len({w for _, w in said}) == 1 and len(rows) > 1:
+            print(f"vbi-cosim: warning (every run): {warning}", file=file)
+        elif len(said) == 1:
+            print(f"vbi-cosim: run alpha = {row['alpha']:g}, recontact = {row['recontact']}: warning: {warning}",
+                  file=file)
+        else:
+            alphas = sorted({float(r["alpha"]) for r, _ in said})
+            print(f"vbi-cosim: warning ({len(said)} runs, alpha {alphas[0]:g} to {alphas[-1]:g}; the first: alpha = "
+                  f"{row['alpha']:g}, recontact = {row['recontact']}): {warning}", file=file)
 
 
 def _result_row(result) -> dict:
