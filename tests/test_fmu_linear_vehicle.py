@@ -192,7 +192,7 @@ def test_a_fleet_build_names_a_bad_offset(fmus):
         inst.initialised = True
         with pytest.raises(FMICallException):
             inst.fmu.exitInitializationMode()
-        assert "parameters 'offset_*' = [0.0, -4.0, 31.0]: each must be >= 0" in inst.error(), inst.error()
+        assert "parameters 'offset_*' = [0.0, -4.0, 31.0]: each distance must be >= 0" in inst.error(), inst.error()
     finally:
         inst.close()
 

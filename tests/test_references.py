@@ -18,6 +18,7 @@ from master.scenario import paper_scenario
 from vbi_kernels.bridge.beam import Beam
 from vbi_kernels.bridge.modal import ModalBridge
 from vbi_kernels.bridge.modes import modal_basis
+from vbi_kernels.bridge.moving_force import moving_force_amplification
 from vbi_kernels.bridge.static import influence_lines
 from vbi_kernels.common.steppers import Stepper
 
@@ -344,3 +345,19 @@ def test_damped_crossing_and_free_vibration_match_modal_ode():
     assert r.Dd == pytest.approx(w_max / (P * l**3 / (48 * EI_S)), rel=2e-4)
     assert r.Dm == pytest.approx(w_max * EI_S * (math.pi / l) ** 2 / (P * l / 4), rel=2e-4)
     assert -w[free].min() > 1.1 * w_max      # so counting the free phase would change both
+
+
+# --- the moving-force curve of Figs. 5-8 (vbi_kernels.bridge.moving_force) -----------------------
+@pytest.mark.parametrize("alpha, Dd", [(0.1, 1.0965), (0.3, 1.4105), (0.5, 1.7054), (0.6, 1.7311), (0.8, 1.6762),
+                                       (0.617, 1.7317)])
+def test_the_moving_force_curve_is_frybas_series(alpha, Dd):
+    """D_d against the series' published values (converged in modes: docs/readings.md,
+    Reference values); D_m against this file's own truncated series, 2001 odd terms, at its
+    peak found by a bounded search (l, EI, P drop out: alpha alone)."""
+    got_d, got_m = moving_force_amplification(alpha)
+    assert got_d == pytest.approx(Dd, abs=6e-5)
+    if alpha in (0.3, 0.8):       # the moment's series is slow to sum: two speeds
+        l, omega1 = 25.0, 20.0
+        v = alpha * omega1 * l / math.pi
+        M = series_peak(l / 2, 1.0, l, v, omega1, 2001, l / v)     # its truncation: ~5e-4 (1/n)
+        assert got_m == pytest.approx(M / (l / 4), rel=1e-3)

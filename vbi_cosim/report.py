@@ -38,6 +38,7 @@ FIGURE_CAPTIONS = {
     "fig14_Dm_separation.png": "Fig. 14: D_m with separation, three treatments",
     "fig15_separation_no_impact.png": "Fig. 15: where the wheel separates, without impact",
     "fig16_separation_impact.png": "Fig. 16: where the wheel separates, with impact",
+    "fig17_separation_onset.png": "Fig. 17 (this project's): the separation onset against the time step",
 }
 _STYLE = """
 body { font-family: sans-serif; max-width: 70em; margin: 2em auto; padding: 0 1em; color: #222; line-height: 1.4 }

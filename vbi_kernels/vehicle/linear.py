@@ -434,12 +434,7 @@ def convoy(vehicle: LinearVehicle, offsets) -> LinearVehicle:
     The matrices are block-diagonal, DOFs and axles copy by copy (DOF i of copy k is
     k n + i, its axle b is k A + b), so each copy moves exactly as it would alone: no
     spring joins them.  One copy is ``vehicle`` itself at ``offsets[0]``."""
-    try:
-        offsets = tuple(check_nonnegative("offsets", o) for o in offsets)
-    except TypeError:
-        raise ParameterError("offsets", offsets, "must be a sequence of distances (m)") from None
-    except ParameterError as exc:
-        raise ParameterError("offsets", offsets, f"each {exc.reason}") from None
+    offsets = _distances("offsets", offsets, "distance")
     if not offsets:
         raise ParameterError("offsets", offsets, "at least one copy is needed")
     if len(offsets) == 1:
@@ -527,13 +522,18 @@ def _axle_dofs(given, n):
     return dofs
 
 
-def _axle_x(given, count):
+def _distances(field, given, what):
+    """``given`` as a tuple of floats >= 0 (m); ParameterError(field, given, ...) otherwise."""
     try:
-        xs = tuple(check_nonnegative("axle_x", x) for x in given)
+        return tuple(check_nonnegative(field, x) for x in given)
     except TypeError:
-        raise ParameterError("axle_x", given, "must be a sequence of positions (m)") from None
+        raise ParameterError(field, given, f"must be a sequence of {what}s (m)") from None
     except ParameterError as exc:
-        raise ParameterError("axle_x", given, f"each position {exc.reason}") from None
+        raise ParameterError(field, given, f"each {what} {exc.reason}") from None
+
+
+def _axle_x(given, count):
+    xs = _distances("axle_x", given, "position")
     if len(xs) != count:
         raise ParameterError("axle_x", given, f"must give a position for each of the {count} axles")
     if min(xs) != 0.0:
