@@ -142,7 +142,8 @@ def test_solver_section_and_per_vehicle_recontact():
     text = edit(("[speed]", "[[vehicles]]\nM1 = 1e3\nM2 = 4e3\nk = 1e6\noffset = 10.0\n[speed]"),
                 ("v0 = 50.0", "v0_kmh = 72.0\na = 0.5"),
                 ("steps = 50", 'macro_step = 0.01\nrecontact = ["plastic", "ignore"]\nintegrator = "newmark"\n'
-                               'scheme = "jacobi"\nacceleration = "aitken"\ncoupling_tol = 1e-8\nfree_time = 0.2'))
+                               'scheme = "jacobi"\nacceleration = "aitken"\ncoupling_tol = 1e-8\nfree_time = 0.2\n'
+                               'vehicle_fmus = "each"'))
     s, options = loads_scenario(text)
     assert [v.offset for v in s.vehicles] == [0.0, 10.0] and s.speed.v0 == pytest.approx(20.0) and s.speed.a == 0.5
     assert s.recontact == ("plastic", "ignore") and s.integrator == "newmark" and s.free_time == 0.2
@@ -151,7 +152,10 @@ def test_solver_section_and_per_vehicle_recontact():
     crossing = (-20.0 + math.sqrt(20.0**2 + 2 * 0.5 * 35.0)) / 0.5
     assert s.crossing_time == pytest.approx(crossing, rel=1e-14)
     assert s.steps == math.ceil(crossing / 0.01) == 172
-    assert options == dict(solver="monolithic", scheme="jacobi", acceleration="aitken", coupling_tol=1e-8)
+    assert options == dict(solver="monolithic", scheme="jacobi", acceleration="aitken", coupling_tol=1e-8,
+                           vehicle_fmus="each")
+    with pytest.raises(ParameterError, match=r"solver.vehicle_fmus = 'some'.*fleet, each"):
+        loads_scenario(text.replace('vehicle_fmus = "each"', 'vehicle_fmus = "some"'))
 
 
 def test_profile_relative_to_the_file(tmp_path):

@@ -73,7 +73,8 @@ def phase_step(stepper, h, vehicle: LinearVehicle, phases, state: LinearState, e
     same for every axle, each with its static load W_i."""
     codes = _codes(vehicle, phases, tyre)
     n, na = vehicle.n_dofs, vehicle.n_axles
-    batch = np.broadcast_shapes(*(np.shape(a)[1:] for a in (state.q, state.qd, state.qdd, state.p, *end)))
+    trailing = {np.shape(a)[1:] for a in (state.q, state.qd, state.qdd, state.p, *end)}
+    batch = trailing.pop() if len(trailing) == 1 else np.broadcast_shapes(*trailing)
     q0, qd0, qdd0 = (_lead(a, n, batch) for a in (state.q, state.qd, state.qdd))
     p0 = _lead(state.p, na, batch)
     u1, ud1, udd1, P1 = (_lead(a, na, batch) for a in end)
@@ -94,8 +95,55 @@ def phase_step(stepper, h, vehicle: LinearVehicle, phases, state: LinearState, e
                      unit, rest_p)
         P_end[tyres] = _tyre_end_forces(tyre, W[tyres], u1[tyres] - base.q[dofs], ud1[tyres] - base.qd[dofs],
                                         cols.q[dofs], cols.qd[dofs])
-    # the step itself with those forces (a slack tyre's axle moves exactly as in FLIGHT)
-    return _step(stepper, h, vehicle, codes, q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W)
+        # the step itself with those forces (a slack tyre's axle moves exactly as in FLIGHT), by
+        # the generic step: a tyre at the edge of slack can have no root (its damping's jump),
+        # where a last-bit difference would pick another end force, so every column is
+        # computed as it would be alone
+        return _step(stepper, h, vehicle, codes, q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W)
+    # rigid phases: the step by its matrix, one product
+    return _affine_step(stepper, h, vehicle, codes, q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W)
+
+
+#: each vehicle's step maps, by phase codes, step and stepper (_transfer); a few per vehicle
+_TRANSFERS = weakref.WeakKeyDictionary()
+MAX_TRANSFERS = 32
+
+
+def _transfer(stepper, h, vehicle, codes):
+    """(T, columns): the step ``_step`` as one matrix, [q1; q1'; q1''; p1] = T z with
+    z = [q0; q0'; q0''; p0; u1; u1'; u1''; P_end; W], and each input's columns of T (slices
+    by name).  The step is linear in all of them for fixed phases, h and stepper, so T is
+    ``_step`` of the unit columns, built once and kept per vehicle (the oldest dropped
+    beyond MAX_TRANSFERS: event steps each have their own h)."""
+    n, na = vehicle.n_dofs, vehicle.n_axles
+    key = (tuple(int(c) for c in codes), float(h), stepper.beta, stepper.gamma, stepper.theta)
+    table = _TRANSFERS.get(vehicle)
+    if table is None:
+        table = _TRANSFERS[vehicle] = {}
+    found = table.get(key)
+    if found is None:
+        names = ("q0", "qd0", "qdd0", "p0", "u1", "ud1", "udd1", "P_end", "W")
+        sizes = (n, n, n, na, na, na, na, na, na)
+        ends = np.cumsum((0,) + sizes)
+        unit = np.eye(int(ends[-1]))
+        end = _step(stepper, h, vehicle, codes, *(unit[a:b] for a, b in zip(ends[:-1], ends[1:])))
+        T = np.vstack([end.q, end.qd, end.qdd, end.p])
+        T.setflags(write=False)
+        if len(table) >= MAX_TRANSFERS:
+            del table[next(iter(table))]
+        found = table[key] = (T, {name: slice(int(a), int(b)) for name, a, b in zip(names, ends[:-1], ends[1:])})
+    return found
+
+
+def _affine_step(stepper, h, vehicle, codes, q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W) -> LinearState:
+    """``_step`` by its matrix (_transfer): one product for every batch column."""
+    n = vehicle.n_dofs
+    T, _ = _transfer(stepper, h, vehicle, codes)
+    shape = q0.shape[1:]
+    z = np.concatenate([a.reshape(a.shape[0], -1) for a in (q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W)])
+    out = T @ z
+    return LinearState(*(part.reshape((part.shape[0],) + shape) for part in
+                         (out[:n], out[n:2 * n], out[2 * n:3 * n], out[3 * n:])))
 
 
 def _step(stepper, h, vehicle, codes, q0, qd0, qdd0, p0, u1, ud1, udd1, P_end, W) -> LinearState:
@@ -279,6 +327,8 @@ def _codes(vehicle, phases, tyre=None):
         raise ValueError(f"phases {phases!r}: must give one phase for each of the {vehicle.n_axles} "
                          "axles, or one for all") from None
     allowed = RIGID_PHASES if tyre is None else PHASES
+    if set(codes.tolist()) <= set(allowed):
+        return codes
     for code in codes:
         if code not in allowed:
             raise ValueError(f"phase {code!r}: must be one of {allowed} (CONTACT, FLIGHT, IMPACT"
