@@ -190,7 +190,7 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
                                         ("gap", na))}
         self._at.update(v=at["v"], a=at["a"])
         self._last_step, self._due = None, frozenset()
-        self._rigid_sensitivities = {}      # _copy_sensitivity
+        self._rigid_sensitivities = {}      # compute_group
         per_copy = start.n_axles
         for a in axles:
             copy = range((a - 1) // per_copy * per_copy + 1, (a - 1) // per_copy * per_copy + per_copy + 1)
@@ -292,28 +292,26 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
     def compute_group(self, group):
         """The sensitivity matrix of the last step (the lazy group of dp_c_*: SlaveSupport),
         copy by copy in a fleet (they share no spring: the other blocks are 0), each from
-        the one vehicle's kernel."""
+        the one vehicle's kernel.  In rigid phases it depends on the phases and h alone, so
+        it is kept by them (a cache of pure values, shared by rollback)."""
         phases, state, start, end, h = self._last_step
-        (per, n), na = self._names["shape"], self._names["na"]
-        out = np.zeros((na, 4 * na))
-        for k in range(self._names["fleet"]):
-            ax, dofs = slice(k * per, (k + 1) * per), slice(k * n, (k + 1) * n)
-            out[ax, 4 * ax.start:4 * ax.stop] = self._copy_sensitivity(
-                phases[ax], h, LinearState(state.q[dofs], state.qd[dofs], state.qdd[dofs], state.p[ax]),
-                Inputs(*(x[ax] for x in start)), Inputs(*(x[ax] for x in end)))
+        rigid = not np.any(phases == COMPLIANT)
+        key = (tuple(int(c) for c in phases), h) if rigid else None
+        out = self._rigid_sensitivities.get(key) if rigid else None
+        if out is None:
+            (per, n), na = self._names["shape"], self._names["na"]
+            out = np.zeros((na, 4 * na))
+            for k in range(self._names["fleet"]):
+                ax, dofs = slice(k * per, (k + 1) * per), slice(k * n, (k + 1) * n)
+                copy = (LinearState(state.q[dofs], state.qd[dofs], state.qdd[dofs], state.p[ax]),
+                        Inputs(*(x[ax] for x in start)), Inputs(*(x[ax] for x in end))) if not rigid else (None,) * 3
+                out[ax, 4 * ax.start:4 * ax.stop] = force_sensitivity(self._stepper, h, self._one, phases[ax],
+                                                                      self.substeps, *copy, self.g, self._tyre)
+            if rigid:
+                if len(self._rigid_sensitivities) >= 64:
+                    del self._rigid_sensitivities[next(iter(self._rigid_sensitivities))]
+                self._rigid_sensitivities[key] = out
         self._out[self._sensitivity_at:] = out.ravel()
-
-    def _copy_sensitivity(self, phases, h, state, start, end):
-        """force_sensitivity of one vehicle; in rigid phases it depends on them and h alone,
-        so it is kept by them (a cache of pure values, shared by rollback)."""
-        key = (tuple(int(c) for c in phases), h) if not np.any(phases == COMPLIANT) else None
-        cached = self._rigid_sensitivities.get(key)
-        if cached is None:
-            cached = force_sensitivity(self._stepper, h, self._one, phases, self.substeps, state, start, end,
-                                       self.g, self._tyre)
-            if key is not None and len(self._rigid_sensitivities) < 64:
-                self._rigid_sensitivities[key] = cached
-        return cached
 
     def _publish(self, t, u):
         """The outputs at time t from the state and the surface u (per axle) at t."""
