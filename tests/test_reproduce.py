@@ -269,7 +269,7 @@ def test_the_report_holds_every_figure_and_number_and_refers_to_nothing_outside(
     out, summary = results
     text, elements, visible = _report(out)
     images = [attrs["src"] for tag, attrs in elements if tag == "img"]
-    pngs = [f for f in summary["files"] if f.endswith(".png")]
+    pngs = sorted((f for f in summary["files"] if f.endswith(".png")), key=os.path.basename)   # in figure order
     assert len(images) == len(pngs)
     for name, src in zip(pngs, images):
         assert src.startswith("data:image/png;base64,")

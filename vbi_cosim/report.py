@@ -88,7 +88,7 @@ def _warnings(summary) -> str:
 
 
 def _figures(result_dir, summary) -> str:
-    names = [f for f in summary.get("files", []) if f.endswith(".png")]
+    names = sorted((f for f in summary.get("files", []) if f.endswith(".png")), key=os.path.basename)   # Fig. 5 first
     figs = []
     for name in names:
         path = Path(result_dir) / name
