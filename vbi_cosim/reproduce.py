@@ -7,11 +7,15 @@ sweep, a JSON summary and PNG figures into the output folder.
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
+import multiprocessing
 import json
 import os
 import time
+
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -59,12 +63,15 @@ ROW_FIELDS = ("alpha", "recontact", "Dd", "Dm", "min_contact_force_ratio", "n_se
               "n_impacts", "wall_s", "warnings")
 
 
-def run_sweep(rough, alphas, treatments, workers=1, progress=True, *, solver="monolithic", steps=None, n_modes=None):
-    """One sweep through vbi_cosim.sweep (``workers`` processes, or this one for 1); rows in
-    the order treatments x alphas.  A run the solver stops ends the reproduction."""
+def run_sweep(rough, alphas, treatments, workers=1, progress=True, *, solver="monolithic", steps=None, n_modes=None,
+              pool=None):
+    """One sweep through vbi_cosim.sweep (``pool``, a process pool, or ``workers`` processes,
+    or this one for 1); rows in the order treatments x alphas.  A run the solver stops ends
+    the reproduction."""
     spec = sweeps.build_spec(preset="paper-rough" if rough else "paper-smooth", alphas=[float(a) for a in alphas],
                       treatments=list(treatments), solver=solver, steps=steps, n_modes=n_modes)
-    summary = sweeps.run_sweep(spec, None, workers=workers, executor="process" if workers > 1 else "inline",
+    summary = sweeps.run_sweep(spec, None, workers=workers,
+                               executor=pool if pool is not None else "process" if workers > 1 else "inline",
                     progress=progress)
     bad = summary["failed"] + [r for r in summary["rows"] if r.get("error")]
     if bad:
@@ -86,6 +93,13 @@ def write_sweep_csv(path, rows, steps=False):
     atomic_write(path, text.getvalue())
 
 
+def _pool(workers):
+    """A process pool of ``workers`` (spawned: clean interpreters) for the sweeps, or none for 1."""
+    if workers <= 1:
+        return contextlib.nullcontext()
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+
+
 def reproduce(out="results", *, workers=1, progress=True, sweeps=None, figures=True, quick=False,
               solver="cosim") -> dict:
     """Run the paper's sweeps and histories; returns the summary (also written as JSON).
@@ -100,43 +114,46 @@ def reproduce(out="results", *, workers=1, progress=True, sweeps=None, figures=T
     os.makedirs(out, exist_ok=True)
     summary = {"solver": solver, "sweeps": {}, "files": []}
     grid = {}
-    for name, (rough, alphas, treatments) in (sweeps or (QUICK_SWEEPS if quick else SWEEPS)).items():
-        start = time.perf_counter()
-        rows = run_sweep(rough, alphas, treatments, workers, progress, solver=solver)
-        path = os.path.join(out, f"{name}.csv")
-        write_sweep_csv(path, rows)
-        summary["sweeps"][name] = rows
+    # one pool for every sweep: its workers start once and keep their FMU instances
+    with _pool(workers) as pool:
+        for name, (rough, alphas, treatments) in (sweeps or (QUICK_SWEEPS if quick else SWEEPS)).items():
+            start = time.perf_counter()
+            rows = run_sweep(rough, alphas, treatments, workers, progress, solver=solver, pool=pool)
+            path = os.path.join(out, f"{name}.csv")
+            write_sweep_csv(path, rows)
+            summary["sweeps"][name] = rows
+            summary["files"].append(path)
+            grid[name] = dict(alphas=list(alphas), treatments=list(treatments), wall_s=time.perf_counter() - start,
+                              workers=workers, scenario=describe(paper_scenario(float(alphas[0]), rough=rough)))
+        references = QUICK_REFERENCE if quick else REFERENCE
+        summary["references"] = {}
+        for name in ("fig05-08_smooth", "fig07-08_rough"):
+            if name not in summary["sweeps"]:
+                continue
+            rough, alphas, _ = (sweeps or (QUICK_SWEEPS if quick else SWEEPS))[name]
+            start = time.perf_counter()
+            rows = run_sweep(rough, alphas, ("ignore",), workers, progress, solver="monolithic", pool=pool,
+                                 **references)
+            path = os.path.join(out, f"{name}_reference.csv")
+            write_sweep_csv(path, rows)
+            summary["files"].append(path)
+            summary["references"][name] = dict(file=os.path.basename(path), solver="monolithic", **references,
+                                               wall_s=time.perf_counter() - start)
+            summary["references"][name]["moving_force"] = {
+                "alphas": [float(a) for a in alphas],
+                **dict(zip(("Dd", "Dm"), map(list, zip(*(moving_force_amplification(float(a), **MOVING_FORCE)
+                                                         for a in alphas)))))}
+        onset_alphas, onset_steps = QUICK_ONSET if quick else ONSET
+        start, onset = time.perf_counter(), []
+        for steps in onset_steps:
+            onset += [dict(row, steps=steps) for row in run_sweep(True, onset_alphas, ("no-impact",), workers, progress,
+                                                                  solver="monolithic", steps=steps, pool=pool)]
+        path = os.path.join(out, "fig17_separation_onset.csv")
+        write_sweep_csv(path, onset, steps=True)
         summary["files"].append(path)
-        grid[name] = dict(alphas=list(alphas), treatments=list(treatments), wall_s=time.perf_counter() - start,
-                          workers=workers, scenario=describe(paper_scenario(float(alphas[0]), rough=rough)))
-    references = QUICK_REFERENCE if quick else REFERENCE
-    summary["references"] = {}
-    for name in ("fig05-08_smooth", "fig07-08_rough"):
-        if name not in summary["sweeps"]:
-            continue
-        rough, alphas, _ = (sweeps or (QUICK_SWEEPS if quick else SWEEPS))[name]
-        start = time.perf_counter()
-        rows = run_sweep(rough, alphas, ("ignore",), workers, progress, solver="monolithic", **references)
-        path = os.path.join(out, f"{name}_reference.csv")
-        write_sweep_csv(path, rows)
-        summary["files"].append(path)
-        summary["references"][name] = dict(file=os.path.basename(path), solver="monolithic", **references,
-                                           wall_s=time.perf_counter() - start)
-        summary["references"][name]["moving_force"] = {
-            "alphas": [float(a) for a in alphas],
-            **dict(zip(("Dd", "Dm"), map(list, zip(*(moving_force_amplification(float(a), **MOVING_FORCE)
-                                                     for a in alphas)))))}
-    onset_alphas, onset_steps = QUICK_ONSET if quick else ONSET
-    start, onset = time.perf_counter(), []
-    for steps in onset_steps:
-        onset += [dict(row, steps=steps) for row in run_sweep(True, onset_alphas, ("no-impact",), workers, progress,
-                                                              solver="monolithic", steps=steps)]
-    path = os.path.join(out, "fig17_separation_onset.csv")
-    write_sweep_csv(path, onset, steps=True)
-    summary["files"].append(path)
-    summary["separation_onset"] = dict(file=os.path.basename(path), solver="monolithic", steps=list(onset_steps),
-                                       alphas=[float(a) for a in onset_alphas], wall_s=time.perf_counter() - start,
-                                       rows=onset)
+        summary["separation_onset"] = dict(file=os.path.basename(path), solver="monolithic", steps=list(onset_steps),
+                                           alphas=[float(a) for a in onset_alphas], wall_s=time.perf_counter() - start,
+                                           rows=onset)
     summary["histories"] = {}
     for treatment in ("ignore", "no-impact", "impact"):
         scenario = paper_scenario(HISTORY_ALPHA, rough=True, recontact=treatment)

@@ -53,7 +53,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 
 from tqdm import tqdm
 
@@ -369,7 +369,16 @@ def _execute(jobs, executor, workers, scheduler):
     """Yield (job, row) or (job, exception) as the runs finish."""
     if not jobs:
         return
-    if executor == "inline":
+    if isinstance(executor, Executor):   # a pool shared by several sweeps: its workers keep their FMUs
+        futures = {executor.submit(run_job, job): job for job in jobs}
+        try:
+            for fut in as_completed(futures):
+                exc = fut.exception()
+                yield futures[fut], (exc if exc is not None else fut.result())
+        finally:
+            for fut in futures:
+                fut.cancel()
+    elif executor == "inline":
         for job in jobs:
             try:
                 yield job, run_job(job)
@@ -501,7 +510,8 @@ def run_sweep(spec: SweepSpec, out=None, *, name="sweep", workers=2, executor="p
 
     ``out`` None keeps everything in memory.  With files, an existing journal is an error
     unless ``resume`` (continue it: it must be the same sweep) or ``overwrite``.
-    ``executor``: 'process' (``workers`` processes), 'dask' (``scheduler``: an address or a
+    ``executor``: 'process' (``workers`` processes), a concurrent.futures Executor (a pool
+    several sweeps share, whose workers then keep their FMU instances), 'dask' (``scheduler``: an address or a
     distributed.Client) or 'inline' (this process).
 
     ``on_row(key, row)``, if given, is called after each finished run is recorded (the
