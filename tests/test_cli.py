@@ -67,6 +67,7 @@ def test_modes_json_matches_table(capsys):
     np.testing.assert_allclose(data["lambda"], [3.1416, 3.5564, 4.2975, 6.2832, 6.7076, 7.4295], atol=1e-4)
     omega = frequencies(6, [10.0] * 3, [1.0] * 3, [1.0] * 3, top=0.6)   # (measured: <= 1 ulp apart)
     np.testing.assert_allclose(data["omega"], omega, rtol=1e-14)
+    assert data["provenance"]["beam"]["spans"] == [10.0, 10.0, 10.0] and data["provenance"]["n_modes"] == 6
     np.testing.assert_allclose(data["lambda"], 10.0 * np.sqrt(omega), rtol=1e-14)
     assert data["lambda"][0] == pytest.approx(math.pi, rel=1e-14)
     assert data["lambda"][3] == pytest.approx(2 * math.pi, rel=1e-14)

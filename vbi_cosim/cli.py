@@ -137,7 +137,10 @@ def cmd_modes(args):
     omega = natural_frequencies(beam, args.n)
     lam = beam.spans[0] * (omega**2 * beam.rhoA[0] / beam.EI[0]) ** 0.25
     if args.json:
-        print(json.dumps({"omega": omega.tolist(), "lambda": lam.tolist()}))
+        print(json.dumps({"omega": omega.tolist(), "lambda": lam.tolist(),
+                          "provenance": provenance({"name": "dynamic stiffness method (Wittrick-Williams)"},
+                                                   beam=dict(spans=beam.spans, EI=beam.EI, rhoA=beam.rhoA,
+                                                             ends=[beam.left, beam.right]), n_modes=args.n)}))
     else:
         print(f"{'i':>3} {'omega (rad/s)':>16} {'f (Hz)':>12} {'lambda':>10}")
         for i, (w, l) in enumerate(zip(omega, lam), 1):
