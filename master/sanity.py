@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from vbi_kernels.bridge.modes import modal_basis
+from vbi_kernels.bridge.roughness import Harmonic, ISO8608
 from vbi_kernels.bridge.static import influence_lines
 
 __all__ = ["scenario_warnings", "modal_truncation", "static_truncation", "MIN_STEPS_PER_PERIOD", "MAX_PLAUSIBLE_SPEED",
@@ -27,6 +28,8 @@ MAX_PLAUSIBLE_SPEED = 150.0
 #: relative error of the static response rebuilt from the retained modes (one axle load on
 #: a monitor) beyond which D_d or D_m is biased by about as much
 TRUNCATION_TOL = 0.01
+#: time steps per shortest road wavelength below which the wheel's input is aliased
+MIN_STEPS_PER_WAVELENGTH = 4
 #: co-simulation schemes that exchange the forces once a macro step (first order in h)
 EXPLICIT_SCHEMES = ("gauss-seidel", "jacobi")
 
@@ -38,6 +41,7 @@ def scenario_warnings(scenario, *, scheme: str = "implicit") -> list:
     out = []
     out += _steps(scenario, h)
     out += _speed(scenario)
+    out += _road(scenario, h)
     out += [text for text in modal_truncation(scenario.beam, scenario.n_modes, tuple(scenario.monitors))]
     if scheme in EXPLICIT_SCHEMES:
         out.append(f"scheme = '{scheme}' exchanges the forces once a macro step: its results are first order in "
@@ -82,6 +86,23 @@ def _count(x) -> str:
 def _frequencies(beam, n_modes):
     """The bridge's natural frequencies (rad/s): a sweep asks for the same ones every run."""
     return modal_basis(beam, n_modes).omega
+
+
+def _road(scenario, h) -> list:
+    """A road whose shortest wavelength passes in fewer than MIN_STEPS_PER_WAVELENGTH steps:
+    the surface under the wheel, its rate and acceleration (v^2 r'') are sampled too coarsely."""
+    rough = scenario.roughness
+    shortest = (1.0 / rough.n_max if isinstance(rough, ISO8608) else
+                rough.wavelength if isinstance(rough, Harmonic) else None)
+    v = max(abs(float(scenario.speed.speed(0.0))), abs(float(scenario.speed.speed(scenario.crossing_time))))
+    if shortest is None or v * h * MIN_STEPS_PER_WAVELENGTH <= shortest:
+        return []
+    rigid = " (rigid contact: the wheel follows every wavelength; a tyre filters them)" \
+        if scenario.contact == "rigid" else ""
+    return [f"the road's shortest wavelength, {shortest:.3g} m, passes in {shortest / (v * h):.3g} time steps "
+            f"(v h = {v * h:.3g} m), fewer than {MIN_STEPS_PER_WAVELENGTH}: the wheel's input is aliased{rigid}; "
+            f"take at least {_count(MIN_STEPS_PER_WAVELENGTH * v * scenario.crossing_time / shortest)} steps, or "
+            "a road with longer waves"]
 
 
 def _speed(scenario) -> list:

@@ -70,6 +70,11 @@ MUTATIONS = (
              "M_modal = -EI * (phi2 * phi / modes.stiffness[:, None])[:n_modes // 2].sum(axis=0)",
              "sampling", "the modal-truncation warning rebuilds the static moment from half the modes "
              "(it warns of a bias that is not there, and names too many modes)", ("tests/test_sanity.py",)),
+    Mutation("sanity-road-longest-wave-for-the-shortest", "master/sanity.py",
+             "shortest = (1.0 / rough.n_max if isinstance(rough, ISO8608) else",
+             "shortest = (1.0 / rough.n_min if isinstance(rough, ISO8608) else",
+             "sampling", "the aliasing warning takes an ISO 8608 road's longest wave for its shortest (silent "
+             "where the steps alias the road)", ("tests/test_sanity.py",)),
     Mutation("static-over-steps-ends-only", "vbi_kernels/bridge/static.py",
              "X = np.concatenate([ends, crossings])",
              "X = ends",

@@ -11,6 +11,7 @@ from master.sanity import (MAX_PLAUSIBLE_SPEED, MIN_STEPS_PER_PERIOD, TRUNCATION
                            static_truncation)
 from master.scenario import PAPER_EI, PAPER_RHOA, PAPER_SPAN, paper_scenario
 from master.solver import solve
+from vbi_kernels.bridge.roughness import ISO8608
 from vbi_cosim.cli import main
 from vbi_cosim.sweep import print_warnings
 
@@ -58,6 +59,17 @@ def test_the_modal_truncation_of_the_static_moment_is_the_closed_form(n):
         assert f"the static moment {abs(M_err[0]):.1%} low" in warned[0]
         enough = int(warned[0].split("about ")[-1].split(" modes")[0])
         assert abs(simply_supported_moment_error(enough)) <= 1.05 * TRUNCATION_TOL     # the 1/n estimate holds
+
+
+def test_a_road_with_waves_shorter_than_a_step_is_warned_of():
+    """ISO 8608 up to 10 cycles/m (0.1 m waves) at the paper's 200 steps and alpha = 0.05: the
+    wheel travels 0.125 m a step, so it samples the road less than once a wave; the paper's
+    own 2.5 m waves pass in 20 steps and are quiet."""
+    sc = paper_scenario(0.05).with_(roughness=ISO8608("A", 1))
+    said = [w for w in scenario_warnings(sc) if "wavelength" in w]
+    v_h = sc.speed.v0 * sc.crossing_time / sc.steps
+    assert len(said) == 1 and f"{0.1 / v_h:.3g} time steps" in said[0] and "rigid contact" in said[0]
+    assert not [w for w in scenario_warnings(paper_scenario(0.65, rough=True)) if "wavelength" in w]
 
 
 def test_an_explicit_scheme_is_said_to_be_first_order():
