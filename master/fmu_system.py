@@ -168,7 +168,6 @@ class CosimSystem:
         if not (tol > 0 and np.isfinite(tol)):
             raise ParameterError("coupling_tol", tol, "must be a positive number")
         check_cosim_scenario(scenario, scheme, allow_unstable)
-        vehicle_units(scenario.linear_fleet(), vehicle_fmus)      # checks the choice
         self.scenario, self.scheme, self.tol, self.max_iter = scenario, scheme, tol, max_iter
         self.vehicle_fmus = vehicle_fmus
         self.allow_unstable = allow_unstable      # for reconfigure

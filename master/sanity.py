@@ -42,7 +42,7 @@ def scenario_warnings(scenario, *, scheme: str = "implicit") -> list:
     out += _steps(scenario, h)
     out += _speed(scenario)
     out += _road(scenario, h)
-    out += [text for text in modal_truncation(scenario.beam, scenario.n_modes, tuple(scenario.monitors))]
+    out += modal_truncation(scenario.beam, scenario.n_modes, tuple(scenario.monitors))
     if scheme in EXPLICIT_SCHEMES:
         out.append(f"scheme = '{scheme}' exchanges the forces once a macro step: its results are first order in "
                    f"the step (h = {h:.3g} s; halving it halves the error), and rigid contact is unstable under it; "

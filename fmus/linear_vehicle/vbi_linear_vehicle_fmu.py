@@ -316,8 +316,7 @@ class VbiLinearVehicle(SlaveSupport, Fmi2Slave):
     def _publish(self, t, u):
         """The outputs at time t from the state and the surface u (per axle) at t."""
         state, vehicle = self._state, self._vehicle
-        values = np.concatenate([state.q, state.qd, state.qdd])
-        if not np.all(np.isfinite(values)) or not np.all(np.isfinite(state.p)):
+        if not all(np.isfinite(a).all() for a in (state.q, state.qd, state.qdd, state.p)):
             raise FloatingPointError("the vehicle's state is not finite")
         out, at = self._out, self._at
         out[at["q"]], out[at["qd"]], out[at["qdd"]] = state.q, state.qd, state.qdd
